@@ -1,0 +1,135 @@
+"""The command line: ``monolithic-fsi COMMAND ...``.
+
+Results go to stdout, progress and errors to stderr. Exit codes: 0 success, 2 bad input (scene,
+mesh, parameter: nothing was computed), 3 a solver that failed, 1 anything else.
+Everything after a lone ``--`` is handed to PETSc (e.g. ``-- -snes_type qn -snes_monitor``).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .errors import InputError, SolverError
+
+EXIT_INPUT, EXIT_SOLVER = 2, 3
+
+
+def _scene_arg(p: argparse.ArgumentParser, required: bool = False) -> None:
+    if required:
+        p.add_argument("scene", help="scene TOML file, or the name of a built-in scene ('replica')")
+    else:
+        p.add_argument("scene", nargs="?", default=None,
+                       help="scene TOML file or built-in name (default: the built-in replica)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override a scene value (TOML literal), e.g. --set wall.E=2e6; repeatable")
+
+
+def _load(args):
+    from .scene import load_scene
+
+    return load_scene(args.scene, args.overrides)
+
+
+# ---- commands ---------------------------------------------------------------------------------
+def cmd_scene_show(args, petsc_args) -> int:
+    from .scene import scene_to_toml
+
+    sys.stdout.write(scene_to_toml(_load(args), comments=not args.bare))
+    return 0
+
+
+def cmd_scene_check(args, petsc_args) -> int:
+    scene = _load(args)
+    print(f"scene '{scene.name}' is valid: {scene.geometry.kind} geometry, {scene.wall.model} wall, "
+          f"{scene.flow.model} flow, {scene.geometry.slices} slices, {scene.loading.steps} load steps "
+          f"to Pe = {scene.loading.Pe_max:g} Pa")
+    return 0
+
+
+def cmd_scene_reference(args, petsc_args) -> int:
+    from .scene import reference_markdown
+
+    sys.stdout.write(reference_markdown())
+    return 0
+
+
+def cmd_run(args, petsc_args) -> int:
+    from .output import write_results
+    from .progress import Progress
+    from .run import run_scene
+
+    scene = _load(args)
+    if args.output_dir:
+        from .scene import with_values
+
+        scene = with_values(scene, output={"directory": args.output_dir})
+    results = run_scene(scene, Progress(not args.quiet), petsc_args=petsc_args)
+    writer = results.pop("_wall_writer", None)
+    for path in write_results(results, scene, json_path=args.json, wall_writer=writer):
+        print(f"wrote {path}", file=sys.stderr)
+    t = results["totals"]
+    print(f"{scene.name}: method {t['method']}, {len(results['steps'])} load steps, "
+          f"{t['fluid_marches']} fluid marches, {t['structure_solves']} structure solves, "
+          f"{t['wall_time_s']:.2f} s")
+    last = results["steps"][-1]
+    print(f"last step: Pe = {last['Pe']:g} Pa, Q = {last['Q']:.4e} m^3/s, P_c0 = {last['P_c0']:.2f} Pa, "
+          f"A_c = {last['A_c'] * 1e6:.3f} mm^2")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="monolithic-fsi",
+        description="Flow-induced collapse of the pharyngeal airway: RNSP flow in slices, 3D linear-elastic "
+                    "latex wall (scikit-fem), coupled by the paper's segregated scheme or PETSc SNES.",
+        epilog="Exit codes: 0 ok, 2 bad input, 3 solver failure. Arguments after '--' go to PETSc.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    scene = sub.add_parser("scene", help="show or check a scene file")
+    scene_sub = scene.add_subparsers(dest="scene_command", required=True, metavar="ACTION")
+    show = scene_sub.add_parser("show", help="print the resolved scene with every default (TOML)")
+    _scene_arg(show)
+    show.add_argument("--bare", action="store_true", help="no comments")
+    show.set_defaults(func=cmd_scene_show)
+    check = scene_sub.add_parser("check", help="validate a scene; exit 2 naming the first bad key")
+    _scene_arg(check, required=True)
+    check.set_defaults(func=cmd_scene_check)
+    ref = scene_sub.add_parser("reference", help="print the scene reference (every key) as Markdown")
+    ref.set_defaults(func=cmd_scene_reference)
+
+    run = sub.add_parser("run", help="solve a scene over its load ramp and write the results")
+    _scene_arg(run)
+    run.add_argument("--json", help="path of the JSON results (default: OUTPUT_DIR/SCENE.json)")
+    run.add_argument("--output-dir", help="directory for the results (overrides output.directory)")
+    run.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+    run.set_defaults(func=cmd_run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    petsc_args: list[str] = []
+    if "--" in argv:
+        cut = argv.index("--")
+        argv, petsc_args = argv[:cut], argv[cut + 1:]
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args, petsc_args)
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except SolverError as exc:
+        print(f"solver failure: {exc}", file=sys.stderr)
+        if exc.reason:
+            print(f"  reason: {exc.reason}", file=sys.stderr)
+        if exc.history:
+            print("  residual history: " + ", ".join(f"{r:.3e}" for r in exc.history), file=sys.stderr)
+        return EXIT_SOLVER
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,110 @@
+"""The one interface that every flow model implements.
+
+A *channel* is the 2D duct of one slice: the flat plate at y = 0 and the wall at y = h(x) > 0,
+from the inlet x[0] to the outlet x[-1]. Slices of a scene share the stations x and the imposed
+pressures, and are solved together: ``h`` has shape (n_slices, nx).
+
+Units are SI throughout: x, h in m; p in Pa (gauge, relative to the atmosphere); q is the flux per
+unit width in m^2/s; wall shear stresses in Pa.
+"""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+
+
+@dataclass(frozen=True)
+class Fluid:
+    """Air properties. Defaults: standard air near 20 C (assumed, DESIGN.md section 1)."""
+
+    rho: float = 1.2  # kg/m^3
+    nu: float = 1.5e-5  # kinematic viscosity, m^2/s
+
+    @property
+    def mu(self) -> float:
+        return self.rho * self.nu
+
+
+@dataclass
+class FlowSolution:
+    """Result of one flow solve for all slices of a scene."""
+
+    x: np.ndarray  # (nx,) stations, m
+    p: np.ndarray  # (ns, nx) pressure on the stations, Pa; p[:, 0] is the inlet pressure
+    q: np.ndarray  # (ns,) flux per unit width, m^2/s (negative: flow towards the inlet)
+    tau_lower: np.ndarray  # (ns, nx) wall shear stress on the plate, Pa (> 0 for forward flow)
+    tau_upper: np.ndarray  # (ns, nx) wall shear stress on the wall y = h, Pa (> 0 forward)
+    separation_x: list[list[float]] = field(default_factory=list)  # per slice, m
+    reattachment_x: list[list[float]] = field(default_factory=list)  # per slice, m
+    marches: int = 0  # number of single-slice flow solves (marches, or Newton solves) used
+    info: dict = field(default_factory=dict)  # model-specific diagnostics (iterations, ...)
+
+    def pressure_at(self, x0: float) -> np.ndarray:
+        """Pressure of every slice at x = x0 (linear interpolation), Pa, shape (ns,)."""
+        return np.array([np.interp(x0, self.x, p_k) for p_k in self.p])
+
+
+class FlowModel(ABC):
+    """A steady 2D channel-flow model.
+
+    ``solve_pressure_drop`` imposes p(x[0]) = p_in and p(x[-1]) = p_out on every slice and finds
+    each slice's flux; ``solve_flux`` imposes the flux. ``q_guess`` (shape (ns,)) is a warm
+    start for the flux root find, typically the previous call's ``q``.
+    """
+
+    name: str = "abstract"
+
+    @abstractmethod
+    def stations(self, x_in: float, x_out: float) -> np.ndarray:
+        """The x stations (m) on which this model wants the gap h to be given."""
+
+    @abstractmethod
+    def solve_pressure_drop(self, x: np.ndarray, h: np.ndarray, p_in: float, p_out: float,
+                            q_guess: np.ndarray | None = None) -> FlowSolution:
+        ...
+
+    @abstractmethod
+    def solve_flux(self, x: np.ndarray, h: np.ndarray, q: np.ndarray | float,
+                   p_in: float = 0.0) -> FlowSolution:
+        ...
+
+
+def check_channel(x: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Validate stations and gaps; return them as float arrays, h with shape (ns, nx).
+
+    Raises InputError naming the cause: non-finite values, x not strictly increasing, h <= 0.
+    """
+    x = np.asarray(x, dtype=float)
+    h = np.atleast_2d(np.asarray(h, dtype=float))
+    if x.ndim != 1 or x.size < 3:
+        raise InputError(f"channel stations x: need a 1D array of at least 3 points, got shape {x.shape}")
+    if h.shape[-1] != x.size:
+        raise InputError(f"channel gap h: last dimension {h.shape[-1]} does not match {x.size} stations")
+    if not np.all(np.isfinite(x)):
+        raise InputError("channel stations x: non-finite values (NaN or inf)")
+    if not np.all(np.isfinite(h)):
+        bad = np.argwhere(~np.isfinite(h))[0]
+        raise InputError(f"channel gap h: non-finite value at slice {bad[0]}, x = {x[bad[1]]:.6g} m")
+    if np.any(np.diff(x) <= 0):
+        i = int(np.argmax(np.diff(x) <= 0))
+        raise InputError(f"channel stations x: must be strictly increasing, x[{i}] = {x[i]:.6g} m >= x[{i+1}] = {x[i+1]:.6g} m")
+    if np.any(h <= 0):
+        k, i = np.argwhere(h <= 0)[0]
+        raise InputError(f"channel gap h: must be > 0 m (the channel is closed), got h = {h[k, i]:.6g} m "
+                         f"at slice {k}, x = {x[i]:.6g} m")
+    return x, h
+
+
+def sign_changes(x: np.ndarray, f: np.ndarray, direction: int) -> list[float]:
+    """x positions where f crosses zero: direction=-1 from + to - (separation), +1 from - to +."""
+    s = np.sign(f)
+    idx = np.nonzero(s[:-1] * s[1:] < 0)[0]
+    out = []
+    for i in idx:
+        if (direction < 0 and f[i] > 0) or (direction > 0 and f[i] < 0):
+            out.append(float(x[i] - f[i] * (x[i + 1] - x[i]) / (f[i + 1] - f[i])))
+    return out

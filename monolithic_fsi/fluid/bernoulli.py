@@ -1,0 +1,103 @@
+"""Lower-fidelity flow models: Bernoulli with a jet at the minimum gap, optionally with a
+Poiseuille viscous loss (the classical quasi-1D model of constricted channels, e.g. of the
+glottis).
+
+Upstream of the separation point x_s (the minimum gap) the flow is quasi-1D:
+
+    dp/dx = -rho q^2 d/dx(1/(2 h^2)) - k 12 mu q / h^3,        k = 0 (bernoulli) or 1,
+
+and downstream of it the flow leaves the wall as a free jet with no pressure recovery, so
+p = p(x_s) up to the outlet. Imposing p_in and p_out gives a quadratic in q with a closed-form
+root: no marching at all (``marches`` stays 0). A negative pressure drop (flow towards the
+inlet) is solved on the mirrored channel.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InputError
+from .base import FlowModel, FlowSolution, Fluid, check_channel
+
+
+def _cumulative_trapezoid(f: np.ndarray, x: np.ndarray) -> np.ndarray:
+    out = np.zeros_like(f)
+    out[..., 1:] = np.cumsum(0.5 * (f[..., 1:] + f[..., :-1]) * np.diff(x), axis=-1)
+    return out
+
+
+class Bernoulli(FlowModel):
+    """Bernoulli flow, jet at the minimum gap; ``viscous=True`` adds the Poiseuille loss."""
+
+    def __init__(self, fluid: Fluid = Fluid(), viscous: bool = False, nx: int = 400):
+        self.fluid = fluid
+        self.viscous = viscous
+        self.nx = nx
+        self.name = "bernoulli_poiseuille" if viscous else "bernoulli"
+
+    def stations(self, x_in: float, x_out: float) -> np.ndarray:
+        return np.linspace(x_in, x_out, self.nx)
+
+    # The two coefficients of the pressure drop to the separation point, dp = a q^2 + b q.
+    def _coefficients(self, x: np.ndarray, h: np.ndarray):
+        # separation at the downstream end of the narrowest section (a straight channel stays attached)
+        i_s = h.shape[1] - 1 - np.argmin(h[:, ::-1], axis=1)
+        rows = np.arange(h.shape[0])
+        a = 0.5 * self.fluid.rho * (1.0 / h[rows, i_s] ** 2 - 1.0 / h[:, 0] ** 2)
+        friction = _cumulative_trapezoid(1.0 / h**3, x) if self.viscous else np.zeros_like(h)
+        b = 12.0 * self.fluid.mu * friction[rows, i_s]
+        return a, b, i_s, friction
+
+    def _profile(self, x, h, q, p_in, i_s, friction) -> tuple[np.ndarray, np.ndarray]:
+        q = q[:, None]
+        p = p_in - 0.5 * self.fluid.rho * q**2 * (1.0 / h**2 - 1.0 / h[:, :1] ** 2)
+        p = p - 12.0 * self.fluid.mu * q * friction if self.viscous else p
+        attached = np.arange(x.size)[None, :] <= i_s[:, None]
+        p = np.where(attached, p, np.take_along_axis(p, i_s[:, None], axis=1))
+        tau = 6.0 * self.fluid.mu * q / h**2 if self.viscous else np.zeros_like(h)
+        tau = np.where(attached, tau, 0.0)
+        return p, tau
+
+    def _solution(self, x, h, q, p_in, i_s, friction) -> FlowSolution:
+        p, tau = self._profile(x, h, q, p_in, i_s, friction)
+        sep = [[float(x[i])] if q_k != 0 and i < x.size - 1 else [] for i, q_k in zip(i_s, q)]
+        return FlowSolution(x=x, p=p, q=q, tau_lower=tau, tau_upper=tau.copy(), separation_x=sep,
+                            reattachment_x=[[] for _ in q], marches=0, info={"model": self.name})
+
+    def solve_flux(self, x, h, q, p_in: float = 0.0) -> FlowSolution:
+        x, h = check_channel(x, h)
+        q = np.broadcast_to(np.asarray(q, dtype=float), (h.shape[0],)).copy()
+        if np.any(q < 0):
+            sol = self.solve_flux(-x[::-1], h[:, ::-1], -q, p_in=0.0)
+            return _mirror(sol, shift=p_in - sol.p[:, -1])
+        _, _, i_s, friction = self._coefficients(x, h)
+        return self._solution(x, h, q, p_in, i_s, friction)
+
+    def solve_pressure_drop(self, x, h, p_in: float, p_out: float, q_guess=None) -> FlowSolution:
+        x, h = check_channel(x, h)
+        dp = p_in - p_out
+        if dp < 0:
+            sol = self.solve_pressure_drop(-x[::-1], h[:, ::-1], p_out, p_in)
+            return _mirror(sol, shift=0.0)
+        a, b, i_s, friction = self._coefficients(x, h)
+        if dp == 0:
+            q = np.zeros(h.shape[0])
+        else:
+            if np.any((a <= 0) & (b <= 0)):
+                k = int(np.argmax((a <= 0) & (b <= 0)))
+                raise InputError(f"{self.name}: slice {k} has no constriction (minimum gap at the inlet), so "
+                                 "inviscid Bernoulli gives no pressure drop; use flow.model = "
+                                 "'bernoulli_poiseuille' or 'rnsp'")
+            # dp = a q^2 + b q, the positive root written to avoid cancellation when a -> 0
+            q = 2.0 * dp / (b + np.sqrt(b * b + 4.0 * a * dp))
+        return self._solution(x, h, q, p_in, i_s, friction)
+
+
+def _mirror(sol: FlowSolution, shift) -> FlowSolution:
+    """Map a solution on the mirrored channel (x -> -x, reversed) back to the original one."""
+    shift = np.asarray(shift, dtype=float).reshape(-1, 1) if np.ndim(shift) else shift
+    return FlowSolution(
+        x=-sol.x[::-1], p=sol.p[:, ::-1] + shift, q=-sol.q, tau_lower=-sol.tau_lower[:, ::-1],
+        tau_upper=-sol.tau_upper[:, ::-1],
+        separation_x=[sorted(-s for s in row) for row in sol.separation_x],
+        reattachment_x=[sorted(-s for s in row) for row in sol.reattachment_x],
+        marches=sol.marches, info=dict(sol.info, mirrored=True))

@@ -1,0 +1,52 @@
+"""The command line: help everywhere, stdout for results, exit 2 for bad input."""
+import json
+import subprocess
+import sys
+
+import pytest
+
+from monolithic_fsi.cli import main
+
+
+def run_cli(*args):
+    proc = subprocess.run([sys.executable, "-m", "monolithic_fsi.cli", *args], capture_output=True, text=True)
+    return proc.returncode, proc.stdout, proc.stderr
+
+
+def test_help_on_every_command():
+    for args in ([], ["scene"], ["scene", "show"], ["scene", "check"], ["run"]):
+        code, out, _ = run_cli(*args, "--help")
+        assert code == 0 and "usage:" in out
+
+
+def test_scene_show_prints_the_replica(capsys):
+    assert main(["scene", "show"]) == 0
+    out = capsys.readouterr().out
+    assert "[geometry]" in out and "D = 0.049" in out and "E = 1680000.0" in out and "paper" in out
+
+
+def test_scene_check_negative_thickness_exits_2_naming_key_and_range(tmp_path):
+    f = tmp_path / "bad.toml"
+    f.write_text("[wall]\nthickness = -0.3e-3\n")
+    code, out, err = run_cli("scene", "check", str(f))
+    assert code == 2 and out == ""
+    assert "wall.thickness" in err and "-0.0003" in err and "(0, inf)" in err
+
+
+def test_scene_check_good_scene(tmp_path):
+    code, out, _ = run_cli("scene", "check", "replica", "--set", "loading.P_ext=100")
+    assert code == 0 and "is valid" in out
+
+
+def test_rigid_bernoulli_run_writes_results(tmp_path):
+    out_json = tmp_path / "r.json"
+    code = main(["run", "--quiet", "--set", "wall.model=rigid", "--set", "flow.model=bernoulli",
+                 "--output-dir", str(tmp_path), "--json", str(out_json)])
+    assert code == 0
+    data = json.loads(out_json.read_text())
+    assert len(data["steps"]) == 8 and data["totals"]["fluid_marches"] == 0
+    step = data["steps"][3]
+    for key in ("Pe", "Ps", "Q", "P_c0", "P_c16", "A_c", "flow"):
+        assert key in step
+    assert set(step["flow"][0]) >= {"x", "p", "q", "tau_lower", "tau_upper", "separation_x"}
+    assert (tmp_path / "replica_curves.csv").is_file() and (tmp_path / "replica_curves.png").is_file()
