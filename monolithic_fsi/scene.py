@@ -155,6 +155,13 @@ class Coupling:
     iterations: int = param(6, "iterations it per load step (segregated), or the SNES iteration cap",
                             lo=1, hi=100000, source="paper: it = 6")
     relaxation: float = param(1.0, "under-relaxation of the segregated update (1 = none)", lo=0, hi=1, lo_open=True)
+    max_iterations: int = param(50, "iteration cap per load step of the other methods (aitken, SNES)",
+                                lo=1, hi=100000)
+    predictor: str = param("constant", "initial guess of a load step: the previous solution (constant) or "
+                           "the linear extrapolation of the last two (linear)", choices=("constant", "linear"))
+    max_cuts: int = param(3, "halvings of a load step that fails (not converged or the gap closes) before "
+                          "the run stops with an error; the segregated scheme accepts its it iterations as "
+                          "the paper does", lo=0, hi=20)
     petsc_options: dict = param({}, "PETSc options passed to SNES (name without '-': value)", kind=dict)
 
 

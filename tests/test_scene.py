@@ -151,4 +151,4 @@ def test_docs_scene_reference_is_in_sync():
 
     text = (Path(__file__).parents[1] / "docs" / "scenes.md").read_text()
     block = text.split("<!-- BEGIN GENERATED REFERENCE -->\n", 1)[1].split("<!-- END GENERATED REFERENCE -->")[0]
-    assert block == reference_markdown(), "regenerate with: monolithic-fsi scene reference"
+    assert block == reference_markdown(), "regenerate with: python scripts/regen_docs.py"

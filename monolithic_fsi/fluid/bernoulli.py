@@ -19,6 +19,9 @@ from ..errors import InputError
 from .base import FlowModel, FlowSolution, Fluid, check_channel
 
 
+NARROWEST_RTOL = 1e-7  # gaps within this relative distance of the minimum count as the minimum
+
+
 def _cumulative_trapezoid(f: np.ndarray, x: np.ndarray) -> np.ndarray:
     out = np.zeros_like(f)
     out[..., 1:] = np.cumsum(0.5 * (f[..., 1:] + f[..., :-1]) * np.diff(x), axis=-1)
@@ -39,8 +42,10 @@ class Bernoulli(FlowModel):
 
     # The two coefficients of the pressure drop to the separation point, dp = a q^2 + b q.
     def _coefficients(self, x: np.ndarray, h: np.ndarray):
-        # separation at the downstream end of the narrowest section (a straight channel stays attached)
-        i_s = h.shape[1] - 1 - np.argmin(h[:, ::-1], axis=1)
+        # separation at the downstream end of the narrowest section, to a relative tolerance so that
+        # a straight channel with round-off (or a finite-difference perturbation) stays attached
+        narrowest = h <= h.min(axis=1, keepdims=True) * (1 + NARROWEST_RTOL)
+        i_s = h.shape[1] - 1 - np.argmax(narrowest[:, ::-1], axis=1)
         rows = np.arange(h.shape[0])
         a = 0.5 * self.fluid.rho * (1.0 / h[rows, i_s] ** 2 - 1.0 / h[:, 0] ** 2)
         friction = _cumulative_trapezoid(1.0 / h**3, x) if self.viscous else np.zeros_like(h)

@@ -1,0 +1,134 @@
+"""Solve a load ramp with any coupling method; the scene-level entry point ``run_coupled``.
+
+A load step that fails (a method that does not converge, or a gap that closes inside an
+evaluation) is cut in half, up to ``max_cuts`` times, restarting from the last accepted
+solution; if it still fails the run stops with a SolverError that names the load step, PETSc's
+(or the scheme's) reason and the residual history, and carries the steps already solved.
+The paper's segregated scheme is the exception: like the paper, it accepts a step after its
+``it`` iterations whether or not max |delta d| < cv, and says so in the step's ``reason``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from ..errors import GapClosedError, SolverError
+from .problem import CoupledProblem, LoadStep, StepOutcome
+from .segregated import segregated_step
+
+PETSC_METHODS = ("nrichardson", "anderson", "ngmres", "qn", "newtonls", "newtontr")
+METHODS = ("segregated", "aitken") + PETSC_METHODS + ("monolithic",)
+
+
+@dataclass(frozen=True)
+class MethodSettings:
+    method: str = "segregated"
+    cv: float = 1e-6  # m
+    iterations: int = 6  # it of the segregated scheme
+    max_iterations: int = 50  # cap of the other methods
+    relaxation: float = 1.0
+    predictor: str = "constant"
+    max_cuts: int = 3
+    petsc_options: dict | None = None
+    petsc_args: tuple = ()
+
+
+def make_step_solver(settings: MethodSettings) -> Callable[[CoupledProblem, LoadStep, np.ndarray], StepOutcome]:
+    m = settings.method
+    if m == "segregated":
+        return lambda pb, st, d0: segregated_step(pb, st, d0, iterations=settings.iterations, cv=settings.cv,
+                                                  relaxation=settings.relaxation)
+    if m == "aitken":
+        return lambda pb, st, d0: segregated_step(pb, st, d0, iterations=settings.max_iterations, cv=settings.cv,
+                                                  relaxation=min(settings.relaxation, 0.5), aitken=True,
+                                                  criterion="residual")
+    if m in PETSC_METHODS:
+        from .snes import SNESFixedPoint
+
+        solver = SNESFixedPoint(m, settings.cv, settings.max_iterations, settings.petsc_options,
+                                list(settings.petsc_args))
+        return solver.solve_step
+    if m == "monolithic":
+        from .monolithic import MonolithicSolver
+
+        solver = MonolithicSolver(settings.cv, settings.max_iterations, settings.petsc_options,
+                                  list(settings.petsc_args))
+        return solver.solve_step
+    raise SolverError(f"coupling.method = {m!r}: unknown, allowed: {', '.join(METHODS)}")
+
+
+@dataclass
+class StepRecord:
+    step: LoadStep
+    outcome: StepOutcome
+    G_calls: int
+    fluid_marches: int
+    cuts: int  # how many times this step was halved
+
+
+def _predict(history: list[tuple[float, np.ndarray]], Pe: float, kind: str) -> np.ndarray:
+    (Pe1, d1) = history[-1]
+    if kind == "linear" and len(history) >= 2 and history[-2][0] != Pe1:
+        Pe0, d0 = history[-2]
+        return d1 + (d1 - d0) * (Pe - Pe1) / (Pe1 - Pe0)
+    return d1.copy()
+
+
+def solve_ramp(problem: CoupledProblem, steps: list[LoadStep], settings: MethodSettings,
+               progress=lambda msg: None, d_start: np.ndarray | None = None) -> list[StepRecord]:
+    """Solve the load steps in order; returns one record per requested step."""
+    solve = make_step_solver(settings)
+    accept_unconverged = settings.method == "segregated"
+    d_start = problem.rest(steps[0].P_ext) if d_start is None else d_start
+    history: list[tuple[float, np.ndarray]] = [(0.0, d_start)]  # (Pe, accepted d); starts at rest
+    records: list[StepRecord] = []
+    for i, target in enumerate(steps):
+        g0, m0 = problem.counters.snapshot()
+        Ps_from = records[-1].step.Ps if records else target.Ps
+        outcome, cuts = _solve_with_cuts(problem, target, Ps_from, solve, history, settings, accept_unconverged, i,
+                                         records)
+        history.append((target.Pe, outcome.d))
+        g1, m1 = problem.counters.snapshot()
+        records.append(StepRecord(target, outcome, g1 - g0, m1 - m0, cuts))
+        progress(f"step {i + 1}/{len(steps)}: Pe = {target.Pe:7.1f} Pa, {outcome.iterations} it, "
+                 f"max|R| = {outcome.residual:.2e} m, {m1 - m0} marches, {outcome.reason}")
+    return records
+
+
+def _solve_with_cuts(problem, target: LoadStep, Ps_from: float, solve, history, settings, accept_unconverged,
+                     index, records):
+    """Solve one load step, halving the increment from the last accepted state when it fails."""
+    Pe_from = history[-1][0]
+    cuts = 0
+    failures: list[str] = []
+    while True:
+        # sub-steps from Pe_from to target.Pe, 2**cuts of them
+        n_sub = 2**cuts
+        sub_hist = list(history)
+        try:
+            for j in range(1, n_sub + 1):
+                Pe_j = Pe_from + (target.Pe - Pe_from) * j / n_sub
+                t = j / n_sub
+                sub = target if j == n_sub else LoadStep(Pe=Pe_j, Ps=Ps_from + t * (target.Ps - Ps_from),
+                                                          P_ext=target.P_ext)
+                d0 = _predict(sub_hist, sub.Pe, settings.predictor)
+                outcome = solve(problem, sub, d0)
+                problem.check_closure(outcome.d)
+                if not outcome.converged and not accept_unconverged:
+                    raise SolverError(outcome.reason, reason=outcome.reason, history=outcome.history)
+                sub_hist.append((sub.Pe, outcome.d))
+            return outcome, cuts
+        except SolverError as exc:  # GapClosedError is a SolverError too
+            failures.append(f"{'closure' if isinstance(exc, GapClosedError) else 'no convergence'} with "
+                            f"{n_sub} sub-step(s): {exc}")
+            if cuts >= settings.max_cuts:
+                label = "gap closed" if isinstance(exc, GapClosedError) else "did not converge"
+                raise SolverError(
+                    f"load step {index + 1} (Pe = {target.Pe:g} Pa) {label} after {cuts} cut(s) of the load "
+                    f"step; " + " | ".join(failures),
+                    reason=getattr(exc, "reason", "") or str(exc), history=getattr(exc, "history", []),
+                    partial=records) from exc
+            cuts += 1
+

@@ -1,0 +1,82 @@
+"""Every coupling method on a problem with a known answer: Poiseuille-Bernoulli flow in a gently
+converging channel h0(x) = H0 (1 - 0.1 x / L) whose wall sits on local springs (Winkler),
+deflecting towards the plate by (P_ext - p) / k.
+
+With h = h0 - (P_ext - p)/k and, for attached flow, dp/dx = rho q^2 h'/h^3 - 12 mu q / h^3:
+    h' (1 - rho q^2 / (k h^3)) = h0' - 12 mu q / (k h^3),
+an ODE for h(x) from h(0) = h0(0) - (P_ext - p_in)/k; the flux is the one for which it ends at
+h(L) = h0(L) - (P_ext - p_out)/k. Integrated independently here (solve_ivp, rtol 1e-11, shooting
+on q with brentq).
+"""
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+from monolithic_fsi.coupling.driver import MethodSettings, solve_ramp
+from monolithic_fsi.coupling.interface import SpringWall
+from monolithic_fsi.coupling.problem import CoupledProblem, LoadStep
+from monolithic_fsi.errors import SolverError
+from monolithic_fsi.fluid.base import Fluid
+from monolithic_fsi.fluid.bernoulli import Bernoulli
+
+OIL = Fluid(rho=1.2, nu=6e-4)  # viscous enough that the flow is Poiseuille-dominated
+H0, L, P_IN, P_OUT, P_EXT = 1e-3, 0.02, 20.0, 0.0, 4.0
+
+
+def h_rest(x):
+    return H0 * (1 - 0.1 * x / L)
+
+
+def exact_flux(k: float) -> float:
+    dh0 = -0.1 * H0 / L
+
+    def end_gap(q):
+        rhs = lambda x, h: [(dh0 - 12 * OIL.mu * q / (k * h[0] ** 3)) / (1 - OIL.rho * q**2 / (k * h[0] ** 3))]
+        sol = solve_ivp(rhs, (0.0, L), [h_rest(0.0) - (P_EXT - P_IN) / k], rtol=1e-11, atol=1e-16)
+        return sol.y[0, -1] - (h_rest(L) - (P_EXT - P_OUT) / k)
+
+    return brentq(end_gap, 1e-5, 6e-4, xtol=1e-15)
+
+
+def make_problem(k: float, nx: int = 401) -> CoupledProblem:
+    x = np.linspace(0.0, L, nx)
+    wall = SpringWall(x, h_rest(x)[None, :], k)
+    return CoupledProblem(Bernoulli(OIL, viscous=True, nx=nx), wall, x, h_floor=1e-7)
+
+
+ALL = ["segregated", "aitken", "nrichardson", "anderson", "ngmres", "qn", "newtonls", "newtontr", "monolithic"]
+
+
+@pytest.mark.parametrize("method", ALL)
+def test_every_method_reaches_the_exact_equilibrium(method):
+    k = 1.5e4  # 0.5-1.3 mm of deflection: a strongly coupled case
+    pb = make_problem(k)
+    settings = MethodSettings(method=method, cv=1e-11, iterations=80, max_iterations=80)
+    rec = solve_ramp(pb, [LoadStep(P_IN, P_OUT, P_EXT)], settings)[0]
+    assert rec.outcome.converged, rec.outcome.reason
+    assert rec.outcome.residual < 1e-11
+    assert pb.last_flow.q[0] == pytest.approx(exact_flux(k), rel=1e-4)
+    h = pb.wall.gap(rec.outcome.d)[0]
+    assert h[-1] == pytest.approx(h_rest(L) - (P_EXT - P_OUT) / k, rel=1e-9)
+    assert rec.G_calls > 0 and rec.fluid_marches == 0  # Bernoulli marches nothing
+
+
+def test_segregated_scheme_is_the_papers_loop():
+    # it iterations at most, stopped early below cv; accepted unconverged at the cap, like the paper
+    pb = make_problem(1.5e4)
+    rec = solve_ramp(pb, [LoadStep(P_IN, P_OUT, P_EXT)], MethodSettings(method="segregated", cv=1e-30,
+                                                                        iterations=6))[0]
+    assert rec.outcome.iterations == 6 and rec.G_calls == 6 and not rec.outcome.converged
+    assert "it = 6" in rec.outcome.reason
+
+
+def test_gap_closure_is_reported_naming_the_load_step():
+    # water pressure pushes the wall onto the plate: h0 - P_ext/k < 0
+    x = np.linspace(0.0, L, 101)
+    pb = CoupledProblem(Bernoulli(OIL, viscous=True, nx=101), SpringWall(x, np.full((1, 101), H0), 1e5), x)
+    with pytest.raises(SolverError) as err:
+        solve_ramp(pb, [LoadStep(0.0, 0.0, 50.0), LoadStep(10.0, 0.0, 150.0)],
+                   MethodSettings(method="anderson", cv=1e-10, max_cuts=1))
+    assert "load step 2" in str(err.value) and "gap closed" in str(err.value)
+    assert len(err.value.partial) == 1  # the first step was solved and is kept
