@@ -20,3 +20,26 @@ def build_flow_model(scene: Scene) -> FlowModel:
 
     return RNSP(fluid_of(scene), nx=f.nx, ny=f.ny, x_cluster=f.x_cluster, y_cluster=f.y_cluster,
                 inlet_profile=f.inlet_profile, solver=f.solver)
+
+
+def build_wall_mesh(scene: Scene):
+    """The hex mesh of the deformable window: the scene's mesh file, or generated."""
+    from .mesh import ShellMeshSpec, read_mesh, shell_mesh
+
+    if scene.wall.mesh:
+        return read_mesh(scene.resolve(scene.wall.mesh))
+    g, w = scene.geometry, scene.wall
+    spec = ShellMeshSpec(R_outer=g.D / 2, thickness=w.thickness, a=g.window_a, b=g.window_b,
+                         y_axis=g.h_c0 + g.D / 2, n_circ=w.n_circ, n_axial=w.n_axial, n_thick=w.n_thick)
+    return shell_mesh(spec)
+
+
+def build_fe_wall(scene: Scene, x, h0, slices):
+    """The factorized scikit-fem wall and its coupling adapter (assembled once per scene)."""
+    from .coupling.fe_wall import FEWall
+    from .structure import Material, WallModel
+
+    g, w = scene.geometry, scene.wall
+    model = WallModel(build_wall_mesh(scene), Material(E=w.E, nu=w.nu), element=w.element)
+    return FEWall(model, x, h0, slices, window_a=g.window_a, window_b=g.window_b, R=g.D / 2, h_c0=g.h_c0,
+                  n_circ=w.n_circ, duct_width=g.duct_width)

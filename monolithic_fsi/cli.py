@@ -64,7 +64,14 @@ def cmd_run(args, petsc_args) -> int:
         from .scene import with_values
 
         scene = with_values(scene, output={"directory": args.output_dir})
-    results = run_scene(scene, Progress(not args.quiet), petsc_args=petsc_args)
+    try:
+        results = run_scene(scene, Progress(not args.quiet), petsc_args=petsc_args)
+    except SolverError as exc:  # write what was solved before the failure, then report it
+        if isinstance(exc.partial, dict) and exc.partial.get("steps"):
+            exc.partial.pop("_wall_writer", None)
+            for path in write_results(exc.partial, scene, json_path=args.json):
+                print(f"wrote partial results {path}", file=sys.stderr)
+        raise
     writer = results.pop("_wall_writer", None)
     for path in write_results(results, scene, json_path=args.json, wall_writer=writer):
         print(f"wrote {path}", file=sys.stderr)
@@ -75,6 +82,34 @@ def cmd_run(args, petsc_args) -> int:
     last = results["steps"][-1]
     print(f"last step: Pe = {last['Pe']:g} Pa, Q = {last['Q']:.4e} m^3/s, P_c0 = {last['P_c0']:.2f} Pa, "
           f"A_c = {last['A_c'] * 1e6:.3f} mm^2")
+    return 0
+
+
+def cmd_compare(args, petsc_args) -> int:
+    from .compare import (COLUMNS, SLICE_COLUMNS, compare_methods, compare_slices, markdown, slice_rows,
+                          table_rows, write_tables)
+    from .progress import Progress
+
+    scene = _load(args)
+    progress = Progress(not args.quiet)
+    out_dir = Path(args.output_dir or scene.output.directory)
+    if args.methods:
+        methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+        ref, runs = compare_methods(scene, methods, ref_method=args.ref_method, ref_factor=args.ref_factor,
+                                    petsc_args=petsc_args, progress=progress)
+        rows = table_rows(ref, runs)
+        print(f"# {scene.name}: coupling methods, cv = {scene.coupling.cv:g} m; differences against "
+              f"{ref.label} ({ref.wall_time_s:.2f} s)\n")
+        print(markdown(COLUMNS, rows))
+        for path in write_tables(out_dir, f"{scene.name}_compare", COLUMNS, rows):
+            print(f"wrote {path}", file=sys.stderr)
+    if args.slices:
+        counts = sorted(int(n) for n in args.slices.split(","))
+        rows = slice_rows(compare_slices(scene, counts, progress=progress))
+        print(f"# {scene.name}: slice counts ({scene.coupling.method})\n")
+        print(markdown(SLICE_COLUMNS, rows))
+        for path in write_tables(out_dir, f"{scene.name}_slices", SLICE_COLUMNS, rows):
+            print(f"wrote {path}", file=sys.stderr)
     return 0
 
 
@@ -104,6 +139,17 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--output-dir", help="directory for the results (overrides output.directory)")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
     run.set_defaults(func=cmd_run)
+
+    cmp_ = sub.add_parser("compare", help="coupling methods (and slice counts) side by side on one scene")
+    _scene_arg(cmp_)
+    cmp_.add_argument("--methods", default="segregated,aitken,nrichardson,anderson,ngmres,qn,newtonls,monolithic",
+                      help="comma-separated coupling methods (default: %(default)s)")
+    cmp_.add_argument("--slices", default="", help="comma-separated slice counts to compare, e.g. 5,10")
+    cmp_.add_argument("--ref-method", default="anderson", help="method of the reference solution")
+    cmp_.add_argument("--ref-factor", type=float, default=1e3, help="the reference uses cv / this factor")
+    cmp_.add_argument("--output-dir", help="directory of the Markdown/CSV tables (default: output.directory)")
+    cmp_.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+    cmp_.set_defaults(func=cmd_compare)
     return parser
 
 

@@ -132,3 +132,83 @@ def _solve_with_cuts(problem, target: LoadStep, Ps_from: float, solve, history, 
                     partial=records) from exc
             cuts += 1
 
+
+
+# ----------------------------------------------------------------------------------------------
+# Scene level
+# ----------------------------------------------------------------------------------------------
+def settings_of(scene, petsc_args=()) -> MethodSettings:
+    c = scene.coupling
+    return MethodSettings(method=c.method, cv=c.cv, iterations=c.iterations, max_iterations=c.max_iterations,
+                          relaxation=c.relaxation, predictor=c.predictor, max_cuts=c.max_cuts,
+                          petsc_options=dict(c.petsc_options), petsc_args=tuple(petsc_args))
+
+
+def build_coupled(scene):
+    """Flow model, slices, stations, FE wall and the coupled problem of a scene."""
+    from ..build import build_fe_wall, build_flow_model
+    from ..geometry import make_slices, undeformed_gap
+
+    g = scene.geometry
+    flow = build_flow_model(scene)
+    slices = make_slices(g.duct_width, g.slices)
+    x = flow.stations(g.x_in, g.x_out)
+    h0 = undeformed_gap(scene, x)
+    wall = build_fe_wall(scene, x, h0, slices)
+    return CoupledProblem(flow, wall, x, h_floor=1e-3 * float(h0.min())), slices
+
+
+def step_results(problem: CoupledProblem, slices, records: list[StepRecord], x_c16: float) -> list[dict]:
+    from ..quantities import step_record
+
+    out = []
+    for rec in records:
+        o = rec.outcome
+        h = problem.wall.gap(o.d, check=False)
+        r = step_record(rec.step.Pe, rec.step.Ps, o.flow, problem.x, h, slices, x_c16)
+        z_area, hc_area = problem.wall.constriction_profile(o.d)
+        r.update(A_c=problem.wall.area(o.d) if hasattr(problem.wall, "area") else r["A_c"],
+                 A_c_slices=r["A_c"], h_c_area=hc_area.tolist(), z_area=z_area.tolist(),
+                 iterations=o.iterations, fluid_marches=rec.fluid_marches, G_calls=rec.G_calls,
+                 residual=o.residual, converged=o.converged, reason=o.reason, residual_history=o.history,
+                 load_cuts=rec.cuts)
+        out.append(r)
+    return out
+
+
+def run_coupled(scene, progress=lambda m: None, petsc_args=()) -> dict:
+    """Solve a scene with an elastic wall over its load ramp; the results dict of ``monolithic-fsi run``."""
+    import time
+
+    t0 = time.perf_counter()
+    g = scene.geometry
+    problem, slices = build_coupled(scene)
+    progress(f"built: {scene.flow.model} flow on {problem.x.size} stations x {slices.count} slices, "
+             f"{scene.wall.element} wall with {problem.wall.size} interface DOFs "
+             f"({time.perf_counter() - t0:.2f} s)")
+    steps = [LoadStep(Pe, scene.outlet_pressure(Pe), scene.loading.P_ext) for Pe in scene.ramp()]
+    settings = settings_of(scene, petsc_args)
+    try:
+        records = solve_ramp(problem, steps, settings, progress)
+    except SolverError as exc:
+        done = exc.partial or []
+        exc.partial = _results(scene, problem, slices, done, settings, t0, complete=False)
+        raise
+    return _results(scene, problem, slices, records, settings, t0, complete=True)
+
+
+def _results(scene, problem, slices, records, settings, t0, complete: bool) -> dict:
+    import time
+
+    steps = step_results(problem, slices, records, scene.geometry.x_c16)
+    res = {"scene": scene.name, "method": settings.method, "flow_model": problem.flow.name,
+           "complete": complete, "steps": steps,
+           "totals": {"method": settings.method, "fluid_marches": problem.counters.fluid_marches,
+                      "G_calls": problem.counters.G_calls, "structure_solves": problem.wall.structure_solves,
+                      "iterations": sum(s["iterations"] for s in steps),
+                      "wall_time_s": time.perf_counter() - t0}}
+    if records and hasattr(problem.wall, "full_displacement"):
+        last = records[-1]
+        res["_wall_writer"] = lambda path: problem.wall.model.write_fields(
+            path, problem.wall.full_displacement(last.step.P_ext, last.outcome.flow.p))
+    return res

@@ -1,0 +1,142 @@
+"""The finite-element latex wall as seen by the coupling (transfer between 3D wall and slices).
+
+Interface unknown d: the displacement DOFs of the wet (outer) surface of the window mesh.
+
+* Loads: slice k's pressure p_k(x) acts on the strip of the outer surface that the slice
+  covers (z within its edges); at the load quadrature points of the outer surface it is
+  interpolated linearly in x, so the air load is a fixed sparse matrix times the slice pressures
+  (virtual work, WallModel.load_operator). The water pressure P_ext acts on the inner surface.
+* Gaps: along the line z = z_k of the outer surface, the displacement (ux, uy) is probed at
+  points spaced finer than the elements; the deformed wall is the curve
+  (x + ux, h0(x) + uy) with h0 the exact undeformed gap of the replica (so the flow geometry
+  does not depend on the faceting of the mesh), resampled on the flow stations. Outside the
+  window the wall is the rigid support: h = h0.
+* A_c: h_c(z) = min over x of the deformed gap on ``n_area_lines`` lines across the duct,
+  integrated by the trapezoid rule (the camera of the paper sees every z); beyond the window
+  (|z| > b) the latex rests on the support and h_c = h_c0.
+
+Every map from d or p is linear but the resampling of the deformed curve.
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..geometry import Slices, constriction_area, constriction_height
+from .interface import Wall, check_open
+
+
+def _line_probe_x(a: float, R: float, n: int) -> np.ndarray:
+    """x of n probe points over the window |x| <= a, uniform in the angle around the tube."""
+    t = np.arcsin(a / R)
+    return R * np.sin(np.linspace(-t, t, n))
+
+
+def _interp_matrix(x_nodes: np.ndarray, x_query: np.ndarray) -> sp.csr_matrix:
+    """Sparse linear-interpolation matrix from values on x_nodes to x_query (clamped ends)."""
+    xq = np.clip(x_query, x_nodes[0], x_nodes[-1])
+    i = np.clip(np.searchsorted(x_nodes, xq, side="right") - 1, 0, x_nodes.size - 2)
+    t = (xq - x_nodes[i]) / (x_nodes[i + 1] - x_nodes[i])
+    rows = np.repeat(np.arange(xq.size), 2)
+    cols = np.stack([i, i + 1], axis=1).ravel()
+    vals = np.stack([1 - t, t], axis=1).ravel()
+    return sp.csr_matrix((vals, (rows, cols)), shape=(xq.size, x_nodes.size))
+
+
+class FEWall(Wall):
+    """Adapter from a factorized ``structure.WallModel`` of the window to the coupling."""
+
+    def __init__(self, model, x: np.ndarray, h0: np.ndarray, slices: Slices, *, window_a: float,
+                 window_b: float, R: float, h_c0: float, probes_per_element: int = 4, n_circ: int = 15,
+                 n_area_lines: int = 41, duct_width: float | None = None, dense: bool | None = None):
+        self.model = model
+        self.x = np.asarray(x, dtype=float)
+        self.h0 = np.atleast_2d(h0).astype(float)
+        self.slices, self.slice_z = slices, slices.z
+        self.R, self.a, self.b, self.h_c0 = R, window_a, window_b, h_c0
+        self.outer = model.boundary_dofs("outer")
+        self.size = self.outer.size
+        self.structure_solves = 0
+        W = duct_width if duct_width is not None else float(slices.edges[-1] - slices.edges[0])
+
+        # loads: slice pressures on the stations -> pressures at the outer quadrature points
+        qp = model.quadrature_points("outer")
+        k = slices.index_of(qp[2])
+        Ix = _interp_matrix(self.x, qp[0])  # nq x nx
+        nx, ns = self.x.size, slices.count
+        rows, cols = Ix.nonzero()
+        vals = np.asarray(Ix[rows, cols]).ravel()
+        self._p_to_qp = sp.csr_matrix((vals, (rows, k[rows] * nx + cols)), shape=(qp.shape[1], ns * nx))
+        self._load = (model.load_operator("outer") @ self._p_to_qp).tocsc()  # N x (ns nx)
+        self._rest_unit = self._solve(model.water_load(1.0))[self.outer]
+
+        # gaps: probe lines on the outer surface, restricted to the outer DOFs (exact: the shape
+        # functions of the other nodes vanish on the outer faces)
+        self.x_probe = _line_probe_x(window_a, R, probes_per_element * n_circ + 1)
+        self._line_probe = [self._probe_line(z) for z in slices.z]
+        z_area = np.linspace(-W / 2, W / 2, n_area_lines)
+        self.z_area = z_area
+        self._area_probe = [self._probe_line(z) if abs(z) < window_b else None for z in z_area]
+        self._window = (self.x > -window_a) & (self.x < window_a)
+
+        # the dense compliance d = C p pays off when it is cheaper than a solve per call
+        n_cols = ns * nx
+        self.dense = (self.size * n_cols < 4e7) if dense is None else dense
+        self._C = None
+        if self.dense:
+            self._C = model.compliance(model.selector(self.outer), self._load)
+
+    # -- structure --------------------------------------------------------------------------------
+    def _solve(self, F: np.ndarray) -> np.ndarray:
+        self.structure_solves += 1
+        return self.model.solve(F)
+
+    def rest(self, P_ext: float) -> np.ndarray:
+        return P_ext * self._rest_unit
+
+    def response(self, p: np.ndarray) -> np.ndarray:
+        # air pushes on the outer surface: the load operator is for a pressure acting on it
+        pv = np.asarray(p, dtype=float).ravel()
+        if self._C is not None:
+            self.structure_solves += 1
+            return self._C @ pv
+        return self._solve(self._load @ pv)[self.outer]
+
+    def full_displacement(self, P_ext: float, p: np.ndarray) -> np.ndarray:
+        """Displacement of every DOF (for the VTU output)."""
+        return self._solve(self.model.water_load(P_ext) + self._load @ np.asarray(p, dtype=float).ravel())
+
+    # -- geometry ---------------------------------------------------------------------------------
+    def _probe_line(self, z: float) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+        pts = self.model.surface_points(self.x_probe, np.full_like(self.x_probe, z), "outer")
+        P = self.model.probe(pts).tocsc()[:, self.outer].tocsr()
+        return P[0::3], P[1::3]  # ux and uy at the probe points
+
+    def _deformed_line(self, d: np.ndarray, probe) -> tuple[np.ndarray, np.ndarray]:
+        Px, Py = probe
+        X = self.x_probe + Px @ d
+        Y = _exact_gap(self.x_probe, self.h_c0, self.R) + Py @ d
+        return X, Y
+
+    def gap(self, d: np.ndarray, check: bool = True) -> np.ndarray:
+        h = self.h0.copy()
+        for k, probe in enumerate(self._line_probe):
+            X, Y = self._deformed_line(d, probe)
+            order = np.argsort(X)  # displacements are small: the curve stays a graph over x
+            h[k, self._window] = np.interp(self.x[self._window], X[order], Y[order])
+        return check_open(h, self.x, "latex wall") if check else h
+
+    def constriction_profile(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        h_c = np.full(self.z_area.size, self.h_c0)
+        for i, probe in enumerate(self._area_probe):
+            if probe is not None:
+                _, Y = self._deformed_line(d, probe)
+                h_c[i] = constriction_height(self.x_probe, Y[None, :])[0][0]
+        return self.z_area, h_c
+
+    def area(self, d: np.ndarray) -> float:
+        return constriction_area(*self.constriction_profile(d))
+
+
+def _exact_gap(x: np.ndarray, h_c0: float, R: float) -> np.ndarray:
+    return h_c0 + R - np.sqrt(R * R - x * x)
