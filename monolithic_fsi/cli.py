@@ -113,6 +113,29 @@ def cmd_compare(args, petsc_args) -> int:
     return 0
 
 
+def cmd_mesh(args, petsc_args) -> int:
+    import json
+
+    from .build import build_wall_mesh
+    from .io import atomic_write_files, atomic_write_json
+    from .mesh import write_mesh
+
+    scene = _load(args)
+    mesh = build_wall_mesh(scene)
+    out = Path(args.output)
+    atomic_write_files(out, lambda tmp: write_mesh(tmp, mesh))
+    g, w = scene.geometry, scene.wall
+    params = {"generator": "monolithic_fsi.mesh.shell_mesh", "scene": scene.name, "R_outer": g.D / 2,
+              "thickness": w.thickness, "window_a": g.window_a, "window_b": g.window_b, "y_axis": g.h_c0 + g.D / 2,
+              "n_circ": w.n_circ, "n_axial": w.n_axial, "n_thick": w.n_thick, "elements": int(mesh.t.shape[1]),
+              "nodes": int(mesh.p.shape[1]), "boundaries": {k: int(len(v)) for k, v in mesh.boundaries.items()}}
+    side = out.with_suffix(".json")
+    atomic_write_json(side, params)
+    print(json.dumps(params))
+    print(f"wrote {out} and {side}", file=sys.stderr)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="monolithic-fsi",
@@ -139,6 +162,12 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--output-dir", help="directory for the results (overrides output.directory)")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
     run.set_defaults(func=cmd_run)
+
+    mesh = sub.add_parser("mesh", help="write the hex mesh of the scene's latex window (VTU, XDMF or MSH)")
+    _scene_arg(mesh)
+    mesh.add_argument("-o", "--output", required=True, help="mesh file (.vtu, .xdmf, .msh); parameters go beside it "
+                      "as .json")
+    mesh.set_defaults(func=cmd_mesh)
 
     cmp_ = sub.add_parser("compare", help="coupling methods (and slice counts) side by side on one scene")
     _scene_arg(cmp_)

@@ -102,8 +102,10 @@ class Wall:
     nu: float = param(0.499, "Poisson's ratio (0.5 allowed only with element = q2q1)", lo=-1, hi=0.5,
                       lo_open=True, source="paper: 0.499 in the FE model")
     thickness: float = param(0.3e-3, "latex wall thickness e", unit="m", lo=0, lo_open=True, source="paper")
-    element: str = param("hex1", "finite element: hex1 (the paper), hex2, q2q1 (mixed u-p)",
-                         choices=("hex1", "hex2", "q2q1"), source="paper: 8-node hexahedra")
+    element: str = param("q2q1", "finite element: hex1 (the paper's 8-node hexahedra), hex2, q2q1 (mixed u-p)",
+                         choices=("hex1", "hex2", "q2q1"),
+                         source="assumed: hex1 with one layer locks (26 % of the converged deflection, "
+                                "docs/structure.md); q2q1 on the paper's 150-element layout is within 1.4 %")
     n_circ: int = param(15, "elements along x (around the tube) over the window", lo=1, hi=2000,
                         source="paper: 150 regular elements (15 x 10 x 1, assumed split)")
     n_axial: int = param(10, "elements along z over the window", lo=1, hi=2000, source="paper (see n_circ)")

@@ -50,3 +50,15 @@ def test_rigid_bernoulli_run_writes_results(tmp_path):
         assert key in step
     assert set(step["flow"][0]) >= {"x", "p", "q", "tau_lower", "tau_upper", "separation_x"}
     assert (tmp_path / "replica_curves.csv").is_file() and (tmp_path / "replica_curves.png").is_file()
+
+
+def test_mesh_command_writes_the_papers_mesh_and_its_parameters(tmp_path):
+    import meshio
+
+    out = tmp_path / "sub" / "paper.vtu"
+    assert main(["mesh", "-o", str(out)]) == 0
+    m = meshio.read(out)
+    assert m.cells[0].type == "hexahedron" and len(m.cells[0].data) == 150
+    params = json.loads(out.with_suffix(".json").read_text())
+    assert params["elements"] == 150 and params["n_thick"] == 1 and params["window_a"] == 0.012
+    assert not [p for p in out.parent.iterdir() if p.name.startswith(".")]  # no temporary left

@@ -55,7 +55,7 @@ def test_override_parsing():
 @pytest.mark.parametrize("override, words", [
     ("wall.thickness=-0.001", ["wall.thickness", "-0.001", "(0, inf)"]),
     ("wall.thickness=0", ["wall.thickness", "(0, inf)"]),
-    ("wall.nu=0.5", ["wall.nu", "q2q1", "(-1, 0.5)"]),
+    ("wall.nu=0.5 --set wall.element=hex1", ["wall.nu", "q2q1", "(-1, 0.5)"]),
     ("wall.nu=-1.0", ["wall.nu", "(-1, 0.5]"]),
     ("geometry.h_c0=0", ["geometry.h_c0", "(0, inf)"]),
     ("loading.P_ext=-5", ["loading.P_ext", "[0, inf)"]),
@@ -70,7 +70,7 @@ def test_override_parsing():
 ])
 def test_bad_values_are_rejected_naming_key_value_and_range(override, words):
     with pytest.raises(InputError) as err:
-        load_scene(None, [override])
+        load_scene(None, override.split(" --set "))
     for w in words:
         assert w in str(err.value)
 

@@ -209,6 +209,8 @@ def _results(scene, problem, slices, records, settings, t0, complete: bool) -> d
                       "wall_time_s": time.perf_counter() - t0}}
     if records and hasattr(problem.wall, "full_displacement"):
         last = records[-1]
-        res["_wall_writer"] = lambda path: problem.wall.model.write_fields(
-            path, problem.wall.full_displacement(last.step.P_ext, last.outcome.flow.p))
+        from ..io import atomic_write_files
+
+        u = problem.wall.full_displacement(last.step.P_ext, last.outcome.flow.p)
+        res["_wall_writer"] = lambda path: atomic_write_files(path, lambda tmp: problem.wall.model.write_fields(tmp, u))
     return res

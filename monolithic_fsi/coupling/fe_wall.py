@@ -73,18 +73,18 @@ class FEWall(Wall):
         # gaps: probe lines on the outer surface, restricted to the outer DOFs (exact: the shape
         # functions of the other nodes vanish on the outer faces)
         self.x_probe = _line_probe_x(window_a, R, probes_per_element * n_circ + 1)
-        self._line_probe = [self._probe_line(z) for z in slices.z]
-        z_area = np.linspace(-W / 2, W / 2, n_area_lines)
-        self.z_area = z_area
-        self._area_probe = [self._probe_line(z) if abs(z) < window_b else None for z in z_area]
+        self.z_area = np.linspace(-W / 2, W / 2, n_area_lines)
+        inside = np.abs(self.z_area) < window_b
+        lines = self._probe_lines(np.concatenate([slices.z, self.z_area[inside]]))
+        self._line_probe = lines[:ns]
+        area_lines = iter(lines[ns:])
+        self._area_probe = [next(area_lines) if k else None for k in inside]
         self._window = (self.x > -window_a) & (self.x < window_a)
 
-        # the dense compliance d = C p pays off when it is cheaper than a solve per call
-        n_cols = ns * nx
-        self.dense = (self.size * n_cols < 4e7) if dense is None else dense
-        self._C = None
-        if self.dense:
-            self._C = model.compliance(model.selector(self.outer), self._load)
+        # The dense compliance d = C p costs min(rows, columns) solves to build and pays off
+        # only after hundreds of coupling iterations (docs/structure.md): off unless asked for.
+        self.dense = bool(dense)
+        self._C = model.compliance(model.selector(self.outer), self._load) if self.dense else None
 
     # -- structure --------------------------------------------------------------------------------
     def _solve(self, F: np.ndarray) -> np.ndarray:
@@ -107,10 +107,14 @@ class FEWall(Wall):
         return self._solve(self.model.water_load(P_ext) + self._load @ np.asarray(p, dtype=float).ravel())
 
     # -- geometry ---------------------------------------------------------------------------------
-    def _probe_line(self, z: float) -> tuple[sp.csr_matrix, sp.csr_matrix]:
-        pts = self.model.surface_points(self.x_probe, np.full_like(self.x_probe, z), "outer")
+    def _probe_lines(self, zs: np.ndarray) -> list[tuple[sp.csr_matrix, sp.csr_matrix]]:
+        """(ux, uy) probe matrices on the outer DOFs along the lines z = zs (one point search)."""
+        n = self.x_probe.size
+        xs = np.tile(self.x_probe, zs.size)
+        pts = self.model.surface_points(xs, np.repeat(zs, n), "outer")
         P = self.model.probe(pts).tocsc()[:, self.outer].tocsr()
-        return P[0::3], P[1::3]  # ux and uy at the probe points
+        Px, Py = P[0::3], P[1::3]
+        return [(Px[i * n:(i + 1) * n], Py[i * n:(i + 1) * n]) for i in range(zs.size)]
 
     def _deformed_line(self, d: np.ndarray, probe) -> tuple[np.ndarray, np.ndarray]:
         Px, Py = probe
