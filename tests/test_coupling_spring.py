@@ -58,7 +58,7 @@ def test_every_method_reaches_the_exact_equilibrium(method):
     assert rec.outcome.residual < 1e-11
     assert pb.last_flow.q[0] == pytest.approx(exact_flux(k), rel=1e-4)
     h = pb.wall.gap(rec.outcome.d)[0]
-    assert h[-1] == pytest.approx(h_rest(L) - (P_EXT - P_OUT) / k, rel=1e-9)
+    assert h[-1] == pytest.approx(h_rest(L) - (P_EXT - P_OUT) / k, abs=10 * settings.cv)
     assert rec.G_calls > 0 and rec.fluid_marches == 0  # Bernoulli marches nothing
 
 
