@@ -119,10 +119,14 @@ class Flow:
                        choices=("rnsp", "bernoulli", "bernoulli_poiseuille"), source="paper: RNSP")
     solver: str = param("auto", "RNSP solver: march (fast), global (one Newton on the whole grid), auto",
                         choices=("auto", "march", "global"))
-    nx: int = param(400, "stations along x", lo=3, hi=100000, source="paper used 2000 (see docs/rnsp.md)")
-    ny: int = param(100, "points across the gap", lo=3, hi=20000, source="paper used 1000 (see docs/rnsp.md)")
-    x_cluster: float = param(0.0, "clustering of the stations at the constriction (0 = uniform)", lo=0, hi=20)
-    y_cluster: float = param(0.0, "clustering of the points at both walls (0 = uniform)", lo=0, hi=20)
+    nx: int = param(100, "stations along x", lo=3, hi=100000,
+                    source="docs/rnsp.md: 100 x 140 clustered is within 0.26 % (P_c^0) and 0.05 % (q) of the "
+                           "paper's 2000 x 1000 over 25-800 Pa")
+    ny: int = param(140, "points across the gap", lo=3, hi=20000, source="docs/rnsp.md (see nx)")
+    x_cluster: float = param(3.0, "clustering of the stations at the constriction (0 = uniform)", lo=0, hi=20,
+                             source="docs/rnsp.md (see nx)")
+    y_cluster: float = param(1.5, "clustering of the points at both walls (0 = uniform)", lo=0, hi=20,
+                             source="docs/rnsp.md (see nx)")
     inlet_profile: str = param("poiseuille", "velocity profile at the inlet", choices=("poiseuille", "flat"),
                                source="assumed: DESIGN.md 1 (sensitivity in docs)")
     rho: float = param(1.2, "air density", unit="kg/m^3", lo=0, lo_open=True, source="assumed: standard air")

@@ -1,0 +1,89 @@
+"""The coupled replica (RNSP flow in slices, scikit-fem wall) solved by every coupling method.
+
+A coarse flow grid keeps the test fast; the methods must agree with each other within what the
+stopping test max |R| < cv allows, which is derived here from cv rather than chosen:
+  A_c:   |dA_c|  <= 2 W cv / (1 - rho)      with rho = 0.75 bounding the contraction of the
+         fixed-point map (Picard residual ratios measured on this scene, P_ext = 100-700 Pa:
+         0.12-0.73 above the flow solver's noise level of ~1e-9 m)
+  P_c^0: |dP_c0| <= 2 cv (Pe_max / h_c0) / (1 - rho)   (P_c^0 moves by ~Pe_max per h_c0 of gap)
+"""
+import json
+
+import numpy as np
+import pytest
+
+from monolithic_fsi.cli import main
+from monolithic_fsi.compare import compare_methods
+from monolithic_fsi.errors import SolverError
+from monolithic_fsi.run import run_scene
+from monolithic_fsi.scene import load_scene
+
+COARSE = ["flow.nx=150", "flow.ny=40", "loading.P_ext=300"]
+
+
+@pytest.fixture(scope="module")
+def comparison():
+    scene = load_scene(None, COARSE)
+    methods = ["segregated", "aitken", "nrichardson", "anderson", "ngmres", "qn", "newtonls", "monolithic"]
+    return scene, *compare_methods(scene, methods)
+
+
+def test_every_method_converges_to_the_same_curves(comparison):
+    scene, ref, runs = comparison
+    cv, W, rho = scene.coupling.cv, scene.geometry.duct_width, 0.75
+    tol_A = 2 * W * cv / (1 - rho)
+    tol_P = 2 * cv * scene.loading.Pe_max / scene.geometry.h_c0 / (1 - rho)
+    for run in runs:
+        if run.label == "segregated":
+            continue
+        assert run.steps is not None, f"{run.label} failed: {run.error}"
+        assert all(s["converged"] for s in run.steps), run.label
+        assert np.max(np.abs(run.A_c - ref.A_c)) < tol_A, run.label
+        assert np.max(np.abs(run.P_c0 - ref.P_c0)) < tol_P, run.label
+
+
+def test_papers_segregated_scheme_matches_the_tight_solution_to_a_stated_error(comparison):
+    # st = 8, it = 6, cv = 1e-3 mm: the paper accepts a step after 6 iterations; measured here,
+    # the curves stay within 0.1 mm^2 of A_c and 2 Pa of P_c^0 of the tight solution.
+    scene, ref, runs = comparison
+    seg = next(r for r in runs if r.label == "segregated")
+    assert [s["iterations"] for s in seg.steps][1:] == [min(6, s["iterations"]) for s in seg.steps][1:]
+    assert np.max(np.abs(seg.A_c - ref.A_c)) < 0.1e-6
+    assert np.max(np.abs(seg.P_c0 - ref.P_c0)) < 2.0
+
+
+def test_closure_and_physics_of_the_coupled_curves(comparison):
+    scene, ref, _ = comparison
+    A0 = ref.A_c[0]
+    # at Pe = 0 only the water acts: the window bulges into the duct (A_c below W h_c0)
+    assert A0 < scene.geometry.duct_width * scene.geometry.h_c0
+    # the Venturi suction closes the duct further as Pe rises (to the maximum of the ramp)
+    assert np.min(ref.A_c) < A0
+    assert all(np.isfinite(s["Q"]) and s["Q"] >= 0 for s in ref.steps)
+    Q = np.array([s["Q"] for s in ref.steps])
+    assert np.all(np.diff(Q) > 0)  # more inlet pressure, more flow
+
+
+def test_a_method_that_cannot_converge_fails_clearly_and_keeps_the_solved_steps(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    code = main(["run", "--quiet", *sum((["--set", o] for o in COARSE), []), "--set", "coupling.method=anderson",
+                 "--set", "coupling.max_iterations=1", "--set", "coupling.max_cuts=1",
+                 "--output-dir", str(tmp_path), "--json", str(out)])
+    err = capsys.readouterr().err
+    assert code == 3
+    assert "load step 2" in err and "DIVERGED_MAX_IT" in err and "residual history" in err
+    data = json.loads(out.read_text())
+    assert data["complete"] is False and len(data["steps"]) == 1
+
+
+def test_run_json_has_the_coupled_keys(tmp_path):
+    scene = load_scene(None, COARSE + ["loading.steps=3", "loading.Pe_max=400"])
+    res = run_scene(scene)
+    res.pop("_wall_writer")
+    step = res["steps"][-1]
+    for key in ("Pe", "Ps", "Q", "P_c0", "P_c16", "A_c", "iterations", "fluid_marches", "residual", "converged",
+                "reason", "h_c", "z", "flow"):
+        assert key in step
+    for key in ("method", "fluid_marches", "structure_solves", "wall_time_s"):
+        assert key in res["totals"]
+    assert len(step["h_c"]) == len(step["z"]) == scene.geometry.slices
