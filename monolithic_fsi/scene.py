@@ -154,7 +154,7 @@ class Loading:
 class Coupling:
     method: str = param("segregated", "fixed-point solver of the wall displacement: segregated (the paper), aitken, "
                         "or a PETSc SNES type: nrichardson, anderson, ngmres, qn, newtonls, newtontr",
-                        choices=("segregated", "aitken", "nrichardson", "anderson", "ngmres", "qn",
+                        choices=("segregated", "aitken", "iqnils", "nrichardson", "anderson", "ngmres", "qn",
                                  "newtonls", "newtontr", "monolithic"), source="paper: segregated")
     cv: float = param(1e-6, "convergence: largest displacement change between iterations", unit="m",
                       lo=0, lo_open=True, source="paper: cv ~ 1e-3 mm")
@@ -163,8 +163,13 @@ class Coupling:
     relaxation: float = param(1.0, "under-relaxation of the segregated update (1 = none)", lo=0, hi=1, lo_open=True)
     max_iterations: int = param(50, "iteration cap per load step of the other methods (aitken, SNES)",
                                 lo=1, hi=100000)
-    predictor: str = param("constant", "initial guess of a load step: the previous solution (constant) or "
-                           "the linear extrapolation of the last two (linear)", choices=("constant", "linear"))
+    predictor: str = param("auto", "initial guess of a load step: the previous solution (constant), the linear "
+                           "extrapolation of the last two (linear), or auto: constant for the paper's segregated "
+                           "scheme, linear for the others", choices=("auto", "constant", "linear"))
+    reuse: int = param(1, "iqnils: load steps whose secant information is kept for the next step (0 = none)",
+                       lo=0, hi=50)
+    inner: str = param("iqnils", "monolithic: solver of the flux-augmented system, iqnils or a SNES type",
+                       choices=("iqnils", "nrichardson", "anderson", "ngmres", "qn", "newtonls", "newtontr"))
     max_cuts: int = param(3, "halvings of a load step that fails (not converged or the gap closes) before "
                           "the run stops with an error; the segregated scheme accepts its it iterations as "
                           "the paper does", lo=0, hi=20)

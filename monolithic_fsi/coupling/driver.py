@@ -9,7 +9,7 @@ The paper's segregated scheme is the exception: like the paper, it accepts a ste
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import numpy as np
@@ -19,7 +19,7 @@ from .problem import CoupledProblem, LoadStep, StepOutcome
 from .segregated import segregated_step
 
 PETSC_METHODS = ("nrichardson", "anderson", "ngmres", "qn", "newtonls", "newtontr")
-METHODS = ("segregated", "aitken") + PETSC_METHODS + ("monolithic",)
+METHODS = ("segregated", "aitken", "iqnils") + PETSC_METHODS + ("monolithic",)
 
 
 @dataclass(frozen=True)
@@ -29,10 +29,12 @@ class MethodSettings:
     iterations: int = 6  # it of the segregated scheme
     max_iterations: int = 50  # cap of the other methods
     relaxation: float = 1.0
-    predictor: str = "constant"
+    predictor: str = "auto"  # constant for the paper's segregated scheme, linear for the others
     max_cuts: int = 3
     petsc_options: dict | None = None
     petsc_args: tuple = ()
+    reuse: int = 1  # load steps of secant history that iqnils keeps
+    inner: str = "iqnils"  # solver of the monolithic system: iqnils or a SNES type
 
 
 def make_step_solver(settings: MethodSettings) -> Callable[[CoupledProblem, LoadStep, np.ndarray], StepOutcome]:
@@ -44,6 +46,25 @@ def make_step_solver(settings: MethodSettings) -> Callable[[CoupledProblem, Load
         return lambda pb, st, d0: segregated_step(pb, st, d0, iterations=settings.max_iterations, cv=settings.cv,
                                                   relaxation=min(settings.relaxation, 0.5), aitken=True,
                                                   criterion="residual")
+    if m == "iqnils":
+        from .quasi_newton import IQNILS
+
+        qn = IQNILS(settings.cv, settings.max_iterations, reuse=settings.reuse)
+
+        def iqnils_step(pb, st, d0):
+            flows = {}
+
+            def H(d):
+                g = pb.G(d, st)
+                flows[d.tobytes()] = pb.last_flow
+                return g
+
+            d, r, ok, k, hist = qn.solve(H, d0)
+            reason = f"max |R| < cv after {k} iterations" if ok else f"iteration cap {k} reached"
+            return StepOutcome(d=d, flow=flows[d.tobytes()], converged=ok, reason=reason, iterations=k,
+                               residual=hist[-1], history=hist)
+
+        return iqnils_step
     if m in PETSC_METHODS:
         from .snes import SNESFixedPoint
 
@@ -54,7 +75,7 @@ def make_step_solver(settings: MethodSettings) -> Callable[[CoupledProblem, Load
         from .monolithic import MonolithicSolver
 
         solver = MonolithicSolver(settings.cv, settings.max_iterations, settings.petsc_options,
-                                  list(settings.petsc_args))
+                                  list(settings.petsc_args), inner=settings.inner, reuse=settings.reuse)
         return solver.solve_step
     raise SolverError(f"coupling.method = {m!r}: unknown, allowed: {', '.join(METHODS)}")
 
@@ -69,6 +90,7 @@ class StepRecord:
 
 
 def _predict(history: list[tuple[float, np.ndarray]], Pe: float, kind: str) -> np.ndarray:
+    """Initial guess of a load step from the accepted states (Pe, d) before it."""
     (Pe1, d1) = history[-1]
     if kind == "linear" and len(history) >= 2 and history[-2][0] != Pe1:
         Pe0, d0 = history[-2]
@@ -80,6 +102,8 @@ def solve_ramp(problem: CoupledProblem, steps: list[LoadStep], settings: MethodS
                progress=lambda msg: None, d_start: np.ndarray | None = None) -> list[StepRecord]:
     """Solve the load steps in order; returns one record per requested step."""
     solve = make_step_solver(settings)
+    if settings.predictor == "auto":
+        settings = replace(settings, predictor="constant" if settings.method == "segregated" else "linear")
     accept_unconverged = settings.method == "segregated"
     d_start = problem.rest(steps[0].P_ext) if d_start is None else d_start
     history: list[tuple[float, np.ndarray]] = [(0.0, d_start)]  # (Pe, accepted d); starts at rest
@@ -141,7 +165,8 @@ def settings_of(scene, petsc_args=()) -> MethodSettings:
     c = scene.coupling
     return MethodSettings(method=c.method, cv=c.cv, iterations=c.iterations, max_iterations=c.max_iterations,
                           relaxation=c.relaxation, predictor=c.predictor, max_cuts=c.max_cuts,
-                          petsc_options=dict(c.petsc_options), petsc_args=tuple(petsc_args))
+                          petsc_options=dict(c.petsc_options), petsc_args=tuple(petsc_args), reuse=c.reuse,
+                          inner=c.inner)
 
 
 def build_coupled(scene):

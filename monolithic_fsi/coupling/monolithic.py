@@ -20,15 +20,22 @@ from __future__ import annotations
 import numpy as np
 
 from .problem import CoupledProblem, LoadStep, StepOutcome
-from .snes import merged_options, outcome_of, snes_solve
+from .quasi_newton import IQNILS
+from .snes import merged_options, outcome_of, parse_petsc_args, snes_solve
 
 
 class MonolithicSolver:
-    def __init__(self, cv: float, max_it: int, options: dict | None = None, extra_args: list[str] | None = None):
+    """``inner``: "iqnils" (our quasi-Newton with reuse across load steps, the default) or any SNES
+    type (also chosen by the PETSc option snes_type, which wins)."""
+
+    def __init__(self, cv: float, max_it: int, options: dict | None = None, extra_args: list[str] | None = None,
+                 inner: str = "iqnils", reuse: int = 2):
         options = dict(options or {})
-        self.method = options.pop("snes_type", None) or "newtonls"
+        cli = parse_petsc_args(extra_args or [])
+        self.method = cli.pop("snes_type", None) or options.pop("snes_type", None) or inner
         self.cv, self.max_it = cv, max_it
-        self.options = merged_options(self.method, options, extra_args)
+        self.options = merged_options(self.method, {**options, **cli}, None)  # command line wins
+        self.iqn = IQNILS(cv, max_it, reuse=reuse) if self.method == "iqnils" else None
         self._scale: float | None = None
         self._slope: np.ndarray | None = None  # d p_out / d q of the slices, reused across steps
         self._slope_q: np.ndarray | None = None
@@ -70,7 +77,20 @@ class MonolithicSolver:
             r_q = s * (step.Ps - sol.p[:, -1])
             return np.concatenate([r_d, r_q]), sol
 
-        run = snes_solve(residual, np.concatenate([d0, q0 * c]), self.method, self.cv, self.max_it,
-                         self.options)
+        X0 = np.concatenate([d0, q0 * c])
+        if self.iqn is not None:
+            flows = {}
+
+            def H(X):
+                r, sol = residual(X)
+                flows[X.tobytes()] = sol
+                return X - r
+
+            X, r, ok, k, hist = self.iqn.solve(H, X0)
+            problem.q_guess = X[n:] / c
+            reason = f"max |R| < cv after {k} iterations" if ok else f"iteration cap {k} reached"
+            return StepOutcome(d=X[:n], flow=flows[X.tobytes()], converged=ok, reason=reason, iterations=k,
+                               residual=hist[-1], history=hist)
+        run = snes_solve(residual, X0, self.method, self.cv, self.max_it, self.options)
         problem.q_guess = run.x[n:] / c
         return outcome_of(run, run.x[:n], run.extra, self.cv)

@@ -70,7 +70,11 @@ class CoupledProblem:
     def admissible_gap(self, d: np.ndarray) -> np.ndarray:
         """The gap the flow is solved on: the wall's, floored at h_floor when one is set."""
         h = self.wall.gap(d, check=self.h_floor is None)
-        return h if self.h_floor is None else np.maximum(h, self.h_floor)
+        if self.h_floor is None:
+            return h
+        if not np.all(np.isfinite(h)):
+            check_open(h, self.x, "iterate")  # raises GapClosedError: the step is cut
+        return np.maximum(h, self.h_floor)
 
     def solve_flow(self, d: np.ndarray, step: LoadStep) -> FlowSolution:
         h = self.admissible_gap(d)

@@ -1,0 +1,92 @@
+"""IQN-ILS: interface quasi-Newton with an approximation of the inverse Jacobian from a least-
+squares model (Degroote, Bathe & Vierendeels 2009), as in preCICE and CoCoNuT, with the secant
+information of the previous load steps reused.
+
+For a fixed-point map x -> H(x) with residual r = H(x) - x, every evaluation adds the pairs
+Delta r = r_k - r_{k-1} and Delta x~ = H(x_k) - H(x_{k-1}) to the columns of V and W. The next
+iterate is x_{k+1} = H(x_k) + W c with c = argmin ||V c + r_k||, which is the quasi-Newton step
+on the subspace seen so far (and a relaxed Picard step while V is empty). The columns of the
+last ``reuse`` load steps are kept, newest first, so that a load step starts with the model of
+the previous ones: that is where the method saves most evaluations on a smooth load ramp.
+Nearly dependent columns are dropped (QR with a relative threshold) to keep the least-squares
+problem well posed. Safeguard: when a residual exceeds ``restart_factor`` times the smallest one
+of the step (the model has gone wrong), every column is dropped and the iteration restarts with
+a relaxed Picard step from the best iterate. PETSc has no such reuse across solves; this small class is the reason the
+method exists here.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class _History:
+    V: list[np.ndarray] = field(default_factory=list)  # Delta r columns, newest first
+    W: list[np.ndarray] = field(default_factory=list)  # Delta x~ columns
+
+
+class IQNILS:
+    def __init__(self, cv: float, max_it: int, reuse: int = 2, omega0: float = 0.5, max_columns: int = 60,
+                 filter_rtol: float = 1e-8, restart_factor: float = 10.0):
+        self.cv, self.max_it, self.reuse = cv, max_it, reuse
+        self.restart_factor = restart_factor
+        self.omega0, self.max_columns, self.filter_rtol = omega0, max_columns, filter_rtol
+        self._past: list[_History] = []  # the histories of the previous load steps
+
+    def _columns(self, current: _History) -> tuple[np.ndarray, np.ndarray] | None:
+        V = current.V + [v for h in reversed(self._past) for v in h.V]
+        W = current.W + [w for h in reversed(self._past) for w in h.W]
+        if not V:
+            return None
+        V, W = np.array(V[: self.max_columns]).T, np.array(W[: self.max_columns]).T
+        # drop columns that are (nearly) combinations of newer ones: QR, keep |R_ii| large
+        _, R = np.linalg.qr(V)
+        d = np.abs(np.diag(R))
+        keep = d > self.filter_rtol * max(d.max(initial=0.0), 1e-300)
+        return V[:, keep], W[:, keep]
+
+    def solve(self, H, x0: np.ndarray):
+        """Iterate from x0. ``H(x)`` returns the map's value. Returns (x, r, converged, k, history)
+        with x the last evaluated iterate and r its residual."""
+        current = _History()
+        x = x0.copy()
+        history: list[float] = []
+        x_prev_t = r_prev = None
+        best = (np.inf, x, None)  # (max |r|, iterate, residual)
+        for k in range(self.max_it + 1):
+            xt = H(x)
+            r = xt - x
+            history.append(float(np.max(np.abs(r))) if r.size else 0.0)
+            if history[-1] < self.cv:
+                self._keep(current)
+                return x, r, True, k, history
+            if k == self.max_it:
+                break
+            if history[-1] > self.restart_factor * best[0]:  # diverging: forget the model, restart
+                self._past, current = [], _History()
+                x = best[1] + self.omega0 * best[2]
+                x_prev_t = r_prev = None
+                continue
+            if history[-1] < best[0]:
+                best = (history[-1], x, r)
+            if r_prev is not None:
+                current.V.insert(0, r - r_prev)
+                current.W.insert(0, xt - x_prev_t)
+            cols = self._columns(current)
+            if cols is None or cols[0].shape[1] == 0:
+                x_new = x + self.omega0 * r
+            else:
+                V, W = cols
+                c, *_ = np.linalg.lstsq(V, -r, rcond=None)
+                x_new = xt + W @ c
+            x_prev_t, r_prev, x = xt, r, x_new
+        self._keep(current)
+        return x, r, False, self.max_it, history
+
+    def _keep(self, current: _History) -> None:
+        if self.reuse > 0 and current.V:
+            self._past.append(current)
+            self._past = self._past[-self.reuse:]
+

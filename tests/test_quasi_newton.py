@@ -1,0 +1,39 @@
+"""IQN-ILS on linear fixed points, where its behaviour is known exactly."""
+import numpy as np
+
+from monolithic_fsi.coupling.quasi_newton import IQNILS
+
+
+def linear_map(n=12, seed=0, spectral_radius=1.5):
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(n, n))
+    A *= spectral_radius / max(abs(np.linalg.eigvals(A)))  # Picard diverges: rho(A) > 1
+    return A
+
+
+def test_converges_in_at_most_n_plus_2_evaluations_where_picard_diverges():
+    # on x = A x + b the least-squares model is exact on the Krylov space of A: like GMRES,
+    # the solution is reached once the secant pairs span it (n pairs)
+    n = 12
+    A = linear_map(n)
+    b = np.ones(n)
+    exact = np.linalg.solve(np.eye(n) - A, b)
+    qn = IQNILS(cv=1e-10, max_it=40, reuse=0)
+    x, r, ok, k, hist = qn.solve(lambda x: A @ x + b, np.zeros(n))
+    assert ok and k <= n + 2
+    np.testing.assert_allclose(x, exact, atol=1e-9)
+
+
+def test_reuse_of_the_previous_load_step_saves_evaluations():
+    n = 12
+    A = linear_map(n, spectral_radius=0.9)
+    b = np.ones(n)
+    fresh = IQNILS(cv=1e-10, max_it=60, reuse=0)
+    reusing = IQNILS(cv=1e-10, max_it=60, reuse=1)
+    for qn in (fresh, reusing):
+        qn.solve(lambda x: A @ x + b, np.zeros(n))  # first load step
+    # second load step: same Jacobian, new load; the reused model already knows A
+    _, _, ok_f, k_f, _ = fresh.solve(lambda x: A @ x + 2 * b, np.zeros(n))
+    _, _, ok_r, k_r, _ = reusing.solve(lambda x: A @ x + 2 * b, np.zeros(n))
+    assert ok_f and ok_r
+    assert k_r <= 2 < k_f
