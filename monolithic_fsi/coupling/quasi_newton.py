@@ -35,17 +35,24 @@ class IQNILS:
         self.omega0, self.max_columns, self.filter_rtol = omega0, max_columns, filter_rtol
         self._past: list[_History] = []  # the histories of the previous load steps
 
-    def _columns(self, current: _History) -> tuple[np.ndarray, np.ndarray] | None:
+    def _step(self, current: _History, r: np.ndarray) -> np.ndarray | None:
+        """W c with c = argmin ||V c + r|| over the kept columns, or None without columns."""
         V = current.V + [v for h in reversed(self._past) for v in h.V]
         W = current.W + [w for h in reversed(self._past) for w in h.W]
         if not V:
             return None
         V, W = np.array(V[: self.max_columns]).T, np.array(W[: self.max_columns]).T
         # drop columns that are (nearly) combinations of newer ones: QR, keep |R_ii| large
-        _, R = np.linalg.qr(V)
+        Q, R = np.linalg.qr(V)
         d = np.abs(np.diag(R))
         keep = d > self.filter_rtol * max(d.max(initial=0.0), 1e-300)
-        return V[:, keep], W[:, keep]
+        if not np.any(keep):
+            return None
+        if not np.all(keep):
+            V, W = V[:, keep], W[:, keep]
+            Q, R = np.linalg.qr(V)
+        c = np.linalg.solve(R, -(Q.T @ r))
+        return W @ c
 
     def solve(self, H, x0: np.ndarray):
         """Iterate from x0. ``H(x)`` returns the map's value. Returns (x, r, converged, k, history)
@@ -74,13 +81,8 @@ class IQNILS:
             if r_prev is not None:
                 current.V.insert(0, r - r_prev)
                 current.W.insert(0, xt - x_prev_t)
-            cols = self._columns(current)
-            if cols is None or cols[0].shape[1] == 0:
-                x_new = x + self.omega0 * r
-            else:
-                V, W = cols
-                c, *_ = np.linalg.lstsq(V, -r, rcond=None)
-                x_new = xt + W @ c
+            correction = self._step(current, r)
+            x_new = x + self.omega0 * r if correction is None else xt + correction
             x_prev_t, r_prev, x = xt, r, x_new
         self._keep(current)
         return x, r, False, self.max_it, history
