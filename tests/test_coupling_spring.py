@@ -80,3 +80,24 @@ def test_gap_closure_is_reported_naming_the_load_step():
                    MethodSettings(method="anderson", cv=1e-10, max_cuts=1))
     assert "load step 2" in str(err.value) and "gap closed" in str(err.value)
     assert len(err.value.partial) == 1  # the first step was solved and is kept
+
+
+def test_picard_stalls_where_anderson_converges():
+    # RNSP flow over the replica gap, a soft local-spring window at the throat: the fixed-point
+    # map contracts by ~0.93 per pass, so Picard needs ~200 passes; Anderson converges in ~43
+    from monolithic_fsi.fluid.rnsp import RNSP
+    from monolithic_fsi.geometry import replica_gap
+
+    flow = RNSP(Fluid(), nx=300, ny=60)
+    x = flow.stations(-15e-3, 16e-3)
+    h0 = replica_gap(x, 1.84e-3, 24.5e-3)[None]
+    mask = np.exp(-(x / 4e-3) ** 2)
+    step = [LoadStep(400.0, 0.0, 0.0)]
+    settings = dict(cv=1e-9, max_iterations=60, max_cuts=0)
+    with pytest.raises(SolverError) as err:
+        solve_ramp(CoupledProblem(flow, SpringWall(x, h0, 5e5, mask=mask), x, h_floor=1e-6), step,
+                   MethodSettings(method="nrichardson", **settings))
+    assert "DIVERGED_MAX_IT" in str(err.value) and "load step 1" in str(err.value)
+    pb = CoupledProblem(flow, SpringWall(x, h0, 5e5, mask=mask), x, h_floor=1e-6)
+    rec = solve_ramp(pb, step, MethodSettings(method="anderson", **settings))[0]
+    assert rec.outcome.converged and rec.outcome.iterations < 60
