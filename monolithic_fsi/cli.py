@@ -23,12 +23,13 @@ def _scene_arg(p: argparse.ArgumentParser, required: bool = False) -> None:
                        help="scene TOML file or built-in name (default: the built-in replica)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override a scene value (TOML literal), e.g. --set wall.E=2e6; repeatable")
+    p.add_argument("--preset", default=None, help="a named preset of the scene file ([presets.NAME]), e.g. fast")
 
 
 def _load(args):
     from .scene import load_scene
 
-    return load_scene(args.scene, args.overrides)
+    return load_scene(args.scene, args.overrides, preset=args.preset)
 
 
 # ---- commands ---------------------------------------------------------------------------------

@@ -299,8 +299,30 @@ def _build_section(section: str, cls: type, data: dict) -> Any:
     return cls(**values)
 
 
+def apply_preset(data: dict, preset: str | None) -> dict:
+    """Merge the named preset (a table [presets.NAME] of sections and keys) into the scene data.
+
+    Presets are named sets of fidelity settings shipped in a scene file (e.g. ``fast`` and
+    ``accurate``, chosen from the measured speed/accuracy trade-off); ``--set`` overrides win.
+    """
+    presets = data.get("presets", {})
+    if not isinstance(presets, dict) or any(not isinstance(v, dict) for v in presets.values()):
+        raise InputError("[presets]: each preset must be a table [presets.NAME] of sections")
+    if preset is None:
+        return data
+    if preset not in presets:
+        raise InputError(f"preset {preset!r}: not in this scene; available: {', '.join(presets) or 'none'}")
+    out = {k: dict(v) if isinstance(v, dict) else v for k, v in data.items()}
+    for section, values in presets[preset].items():
+        if section not in SECTIONS or not isinstance(values, dict):
+            raise InputError(f"[presets.{preset}.{section}]: not a scene section; known: {', '.join(SECTIONS)}")
+        out.setdefault(section, {}).update(values)
+    return out
+
+
 def scene_from_dict(data: dict, *, name: str = "scene", base_dir: str = ".") -> Scene:
     """Build and validate a scene from the nested dict of a TOML file."""
+    data = {k: v for k, v in data.items() if k != "presets"}
     for key in data:
         if key not in SECTIONS:
             hint = difflib.get_close_matches(key, SECTIONS, n=1)
@@ -438,8 +460,10 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
     return out
 
 
-def load_scene(path: str | Path | None = None, overrides: list[str] | None = None) -> Scene:
-    """Load a scene file (the built-in replica when ``path`` is None), apply ``--set`` overrides."""
+def load_scene(path: str | Path | None = None, overrides: list[str] | None = None,
+               preset: str | None = None) -> Scene:
+    """Load a scene file (the built-in replica when ``path`` is None), apply a named preset, then the
+    ``--set`` overrides."""
     if path is None or str(path) in ("", DEFAULT_SCENE):
         path, name = builtin_scene_path(), DEFAULT_SCENE
     else:
@@ -454,7 +478,7 @@ def load_scene(path: str | Path | None = None, overrides: list[str] | None = Non
         data = tomllib.loads(Path(path).read_text())
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"scene file '{path}': not valid TOML: {exc}") from None
-    data = apply_overrides(data, overrides or [])
+    data = apply_overrides(apply_preset(data, preset), overrides or [])
     return scene_from_dict(data, name=name, base_dir=str(Path(path).parent))
 
 

@@ -152,3 +152,15 @@ def test_docs_scene_reference_is_in_sync():
     text = (Path(__file__).parents[1] / "docs" / "scenes.md").read_text()
     block = text.split("<!-- BEGIN GENERATED REFERENCE -->\n", 1)[1].split("<!-- END GENERATED REFERENCE -->")[0]
     assert block == reference_markdown(), "regenerate with: python scripts/regen_docs.py"
+
+
+def test_presets_merge_under_the_overrides(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text('[flow]\nnx = 200\n[presets.fast.flow]\nnx = 50\nny = 40\n[presets.fast.coupling]\n'
+                 'method = "iqnils"\n')
+    assert load_scene(f).flow.nx == 200
+    fast = load_scene(f, preset="fast")
+    assert (fast.flow.nx, fast.flow.ny, fast.coupling.method) == (50, 40, "iqnils")
+    assert load_scene(f, ["flow.nx=70"], preset="fast").flow.nx == 70
+    with pytest.raises(InputError, match="available: fast"):
+        load_scene(f, preset="slow")
