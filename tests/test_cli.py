@@ -62,3 +62,22 @@ def test_mesh_command_writes_the_papers_mesh_and_its_parameters(tmp_path):
     params = json.loads(out.with_suffix(".json").read_text())
     assert params["elements"] == 150 and params["n_thick"] == 1 and params["window_a"] == 0.012
     assert not [p for p in out.parent.iterdir() if p.name.startswith(".")]  # no temporary left
+
+
+def test_rigid_rnsp_scene_solves_the_flow_only(tmp_path):
+    # a rigid wall assembles no finite elements: the structure module is never imported
+    script = (
+        "import sys, json\n"
+        "from monolithic_fsi.cli import main\n"
+        f"code = main(['run', '-q', '--set', 'wall.model=rigid', '--set', 'loading.steps=3', '--output-dir', r'{tmp_path}'])\n"
+        "assert code == 0\n"
+        "print(json.dumps({'structure': 'monolithic_fsi.structure' in sys.modules, 'skfem': 'skfem' in sys.modules}))\n")
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout.strip().splitlines()[-1]) == {"structure": False, "skfem": False}
+    data = json.loads((tmp_path / "replica.json").read_text())
+    steps = data["steps"]
+    assert [s["Pe"] for s in steps] == [0.0, 400.0, 800.0]
+    assert steps[0]["Q"] == 0.0 and 0 < steps[1]["Q"] < steps[2]["Q"]
+    assert data["totals"]["fluid_marches"] > 0 and data["totals"]["structure_solves"] == 0
+    assert len(steps[1]["flow"]) == 5 and steps[1]["flow"][2]["separation_x"]
