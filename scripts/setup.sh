@@ -40,25 +40,33 @@ if [[ ! -x "$venv/bin/python" ]]; then
   python3 -m venv "$venv"
 fi
 py="$venv/bin/python"
-pip() { "$py" -m pip --disable-pip-version-check "$@"; }
+log="$venv/setup.log"
+# pip's own chatter (build-backend warnings) goes to a log, shown only when a step fails
+pip() {
+  if ! "$py" -m pip --disable-pip-version-check "$@" >>"$log" 2>&1; then
+    tail -n 40 "$log" >&2
+    say "pip $* failed (full log: $log)"
+    return 1
+  fi
+}
 
 say "build tools"
-pip install -q --upgrade pip >&2
-pip install -q numpy cython setuptools wheel >&2
+pip install -q --upgrade pip
+pip install -q numpy cython setuptools wheel
 
 # The machine's mpicc does not work and an nvcc is present: configure PETSc without both.
 export PETSC_CONFIGURE_OPTIONS="--with-mpi=0 --with-fc=0 --with-cuda=0"
 if ! "$py" -c 'import petsc' 2>/dev/null; then
   say "PETSc (a source build takes ~7 min the first time; cached wheel afterwards)"
-  pip install -q petsc >&2
+  pip install -q petsc
 fi
 if ! "$py" -c 'import petsc4py; petsc4py.init(); from petsc4py import PETSc' 2>/dev/null; then
   say "petsc4py (a source build takes ~7 min the first time; cached wheel afterwards)"
-  pip install -q --no-build-isolation petsc4py >&2
+  pip install -q --no-build-isolation petsc4py
 fi
 
 say "monolithic_fsi and its dependencies"
-pip install -q -e "$root[test]" >&2
+pip install -q -e "$root[test]"
 
 "$py" - <<'PY' >&2
 import petsc4py, skfem, meshio, sksundae, scipy, numpy
