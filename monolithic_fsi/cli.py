@@ -180,6 +180,10 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--output-dir", help="directory of the Markdown/CSV tables (default: output.directory)")
     cmp_.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
     cmp_.set_defaults(func=cmd_compare)
+
+    from .validate import register as register_validate
+
+    register_validate(sub)
     return parser
 
 
