@@ -132,11 +132,15 @@ def bench_grids(repeat, quick):
     print(f"reference 2000 x 1000 uniform: {t_ref:.4f} s per solve (cold q guess); "
           + ", ".join(f"{dp:.0f} Pa: P_c^0 = {v[0]:.3f} Pa, q = {v[1]:.6f} m^2/s, {v[2]} marches"
                       for dp, v in ref.items()))
-    grids = [(80, 120, 3.0, 1.5), (100, 100, 3.0, 1.5), (100, 140, 3.0, 1.5),
-             (150, 160, 3.0, 1.5), (400, 100, 2.0, 1.5), (400, 200, 2.0, 1.5)]
-    print(f"{'grid':>22s} {'max|dP_c^0|':>12s} {'max|dq|':>9s} {'time/solve':>11s} {'cost ratio':>10s}")
-    for nx, ny, xc, yc in grids:
-        m = RNSP(FL, nx=nx, ny=ny, x_cluster=xc, y_cluster=yc, solver="march", warm_start=False)
+    # (nx, ny, x_cluster, y_cluster, station Newton tolerance)
+    grids = [(80, 120, 3.0, 1.5, 1e-6), (80, 120, 3.0, 1.5, 1e-4), (100, 100, 3.0, 1.5, 1e-6),
+             (100, 140, 3.0, 1.5, 1e-6), (150, 160, 3.0, 1.5, 1e-6), (400, 100, 2.0, 1.5, 1e-6),
+             (400, 200, 2.0, 1.5, 1e-6)]
+    print(f"{'grid':>22s} {'newton_tol':>10s} {'max|dP_c^0|':>12s} {'max|dq|':>9s} {'time/solve':>11s} "
+          f"{'cost ratio':>10s}")
+    for nx, ny, xc, yc, ntol in grids:
+        m = RNSP(FL, nx=nx, ny=ny, x_cluster=xc, y_cluster=yc, solver="march", warm_start=False,
+                 newton_tol=ntol)
         x = m.stations(X_IN, X_OUT)
         h = replica(x)
         e0, eq, tt = 0.0, 0.0, 0.0
@@ -145,7 +149,7 @@ def bench_grids(repeat, quick):
             e0 = max(e0, abs(s.pressure_at(0.0)[0] / ref[dp][0] - 1))
             eq = max(eq, abs(s.q[0] / ref[dp][1] - 1))
             tt += t / len(dps)
-        print(f"{nx:5d} x {ny:4d} (xc {xc:.1f}, yc {yc:.1f}) {100 * e0:11.3f}% {100 * eq:8.3f}% "
+        print(f"{nx:5d} x {ny:4d} (xc {xc:.1f}, yc {yc:.1f}) {ntol:10.0e} {100 * e0:11.3f}% {100 * eq:8.3f}% "
               f"{tt:10.5f}s {t_ref / tt:9.0f}x")
 
 
