@@ -19,7 +19,7 @@ def build_flow_model(scene: Scene) -> FlowModel:
     from .fluid.rnsp import RNSP  # imported here: the numba kernels compile only when needed
 
     return RNSP(fluid_of(scene), nx=f.nx, ny=f.ny, x_cluster=f.x_cluster, y_cluster=f.y_cluster,
-                inlet_profile=f.inlet_profile, solver=f.solver)
+                inlet_profile=f.inlet_profile, solver=f.solver, tol=f.tol, newton_tol=f.newton_tol)
 
 
 def build_wall_mesh(scene: Scene):

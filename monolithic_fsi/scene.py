@@ -127,6 +127,11 @@ class Flow:
                              source="docs/rnsp.md (see nx)")
     y_cluster: float = param(1.5, "clustering of the points at both walls (0 = uniform)", lo=0, hi=20,
                              source="docs/rnsp.md (see nx)")
+    tol: float = param(1e-6, "RNSP: relative tolerance on the pressure drop of the flux root find", lo=1e-14, hi=1e-1,
+                       source="docs/rnsp.md")
+    newton_tol: float = param(1e-6, "RNSP: tolerance of the Newton iteration at each station (1e-4 is 2x faster on "
+                              "coarse grids; Jacobian-free Newton couplings want 1e-10)", lo=1e-14, hi=1e-1,
+                              source="docs/rnsp.md")
     inlet_profile: str = param("poiseuille", "velocity profile at the inlet", choices=("poiseuille", "flat"),
                                source="assumed: DESIGN.md 1 (sensitivity in docs)")
     rho: float = param(1.2, "air density", unit="kg/m^3", lo=0, lo_open=True, source="assumed: standard air")
