@@ -181,9 +181,12 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
     cmp_.set_defaults(func=cmd_compare)
 
+    from .dynamics import register_dynamic, register_stability
     from .validate import register as register_validate
 
     register_validate(sub)
+    register_stability(sub)
+    register_dynamic(sub)
     return parser
 
 

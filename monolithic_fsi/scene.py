@@ -190,8 +190,56 @@ class Output:
     png: bool = param(True, "write the plots")
 
 
+@dataclass(frozen=True)
+class Dynamics:
+    modes: int = param(16, "number of wall eigenmodes of the reduced model (convergence: docs/dynamics.md)",
+                       lo=1, hi=200, source="assumed: docs/dynamics.md (mode-count study)")
+    ritz_loads: int = param(4, "static load vectors added to the modes (load-dependent Ritz basis): the flow "
+                            "loads at Pe = Pe_max k / ritz_loads on the rest geometry (0: pure modes)", lo=0, hi=50,
+                            source="assumed: docs/dynamics.md (quasi-static truncation error)")
+    rho_wall: float = param(950.0, "density of the latex", unit="kg/m^3", lo=0, lo_open=True,
+                            source="assumed: natural rubber latex 920-970 kg/m^3 (not in the paper)")
+    added_mass: str = param("panel", "added mass of the water inside the tube: panel (rho_water / k_1 of the "
+                            "window's first half-wave), value (added_mass_value), none",
+                            choices=("panel", "value", "none"), source="assumed: potential flow, docs/dynamics.md")
+    rho_water: float = param(1000.0, "density of the water in the tube", unit="kg/m^3", lo=0, source="assumed: water")
+    added_mass_value: float = param(0.0, "added mass per unit area when added_mass = value", unit="kg/m^2", lo=0)
+    added_mass_factor: float = param(1.0, "multiplier of the added mass (sensitivity studies)", lo=0,
+                                     source="assumed: 1")
+    damping: str = param("modal", "damping model: modal (zeta for every mode) or rayleigh (alpha M + beta K)",
+                         choices=("modal", "rayleigh"), source="assumed")
+    zeta: float = param(0.05, "modal damping ratio (damping = modal)", lo=0, hi=10,
+                        source="assumed: latex loss factor ~0.1 (zeta ~ 0.05); not measured in the paper")
+    rayleigh_alpha: float = param(0.0, "Rayleigh mass coefficient (damping = rayleigh)", unit="1/s", lo=0)
+    rayleigh_beta: float = param(0.0, "Rayleigh stiffness coefficient (damping = rayleigh)", unit="s", lo=0)
+    flux_correction: bool = param(True, "add the flux displaced by the moving wall to the quasi-steady flow",
+                                  source="issue 8")
+    inlet: str = param("ramp", "inlet pressure Pe(t): ramp (Pe_start -> loading.Pe_max over t_ramp, then held), "
+                       "step (loading.Pe_max from t = 0, from the equilibrium at Pe_start), table",
+                       choices=("ramp", "step", "table"), source="paper: Pe gradually increased to Pe_max")
+    Pe_start: float = param(0.0, "inlet pressure of the initial equilibrium", unit="Pa", lo=-3000, hi=3000)
+    t_ramp: float = param(8.0, "duration of the ramp (inlet = ramp)", unit="s", lo=0, lo_open=True,
+                          source="assumed: the paper's stationary state after about 10 s")
+    t_end: float = param(10.0, "end of the time integration", unit="s", lo=0, lo_open=True,
+                         source="paper: stationary state after about 10 s")
+    table_t: list = param([], "inlet = table: times", unit="s", kind=list)
+    table_Pe: list = param([], "inlet = table: Pe at table_t (linear, held beyond the ends)", unit="Pa", kind=list)
+    sample_dt: float = param(0.25, "output interval", unit="s", lo=0, lo_open=True, source="paper: 0.25 s")
+    rtol: float = param(1e-5, "IDA relative tolerance", lo=1e-12, hi=1e-2)
+    atol: float = param(1e-9, "IDA absolute tolerance of the modal amplitudes (velocities: atol omega_1)",
+                        unit="m", lo=0, lo_open=True)
+    max_step: float = param(0.0, "largest IDA step (0: unbounded)", unit="s", lo=0)
+    max_steps: int = param(200000, "cap on the IDA internal steps of a run", lo=1, hi=100000000)
+    jacobian_refresh: float = param(0.05, "largest time between two refreshes of the flow Jacobian in IDA",
+                                    unit="s", lo=0, lo_open=True)
+    fd_step: float = param(1e-6, "finite-difference step of the modal amplitudes (flow Jacobian)", unit="m",
+                           lo=0, lo_open=True)
+    stability_points: int = param(17, "Pe values of the stability curve, 0 ... loading.Pe_max", lo=2, hi=1000)
+    vtu_every: int = param(4, "write the wall every this many output samples (VTU series; 0: none)", lo=0)
+
+
 SECTIONS: dict[str, type] = {"geometry": Geometry, "wall": Wall, "flow": Flow, "loading": Loading,
-                             "coupling": Coupling, "output": Output}
+                             "coupling": Coupling, "output": Output, "dynamics": Dynamics}
 
 
 @dataclass(frozen=True)
@@ -202,6 +250,7 @@ class Scene:
     loading: Loading = field(default_factory=Loading)
     coupling: Coupling = field(default_factory=Coupling)
     output: Output = field(default_factory=Output)
+    dynamics: Dynamics = field(default_factory=Dynamics)
     name: str = "replica"
     base_dir: str = "."  # where relative file names in the scene are resolved
 
@@ -378,12 +427,24 @@ def check_scene(scene: Scene) -> None:
                          f"'{w.element}' the allowed range is (-1, 0.5)")
     if w.mesh and not scene.resolve(w.mesh).is_file():
         raise InputError(f"wall.mesh = {w.mesh!r}: no such file ({scene.resolve(w.mesh)})")
+    check_dynamics(scene.dynamics)
     if lo.outlet == "table":
         if len(lo.outlet_Pe) != len(lo.outlet_Ps) or len(lo.outlet_Pe) < 1:
             raise InputError(f"loading.outlet_Pe/outlet_Ps: need the same number (>= 1) of entries, got "
                              f"{len(lo.outlet_Pe)} and {len(lo.outlet_Ps)}")
         if any(b <= a for a, b in zip(lo.outlet_Pe, lo.outlet_Pe[1:])):
             raise InputError(f"loading.outlet_Pe = {lo.outlet_Pe}: must be strictly increasing")
+
+
+def check_dynamics(dyn: Dynamics) -> None:
+    if dyn.inlet == "table":
+        if len(dyn.table_t) != len(dyn.table_Pe) or len(dyn.table_t) < 1:
+            raise InputError(f"dynamics.table_t/table_Pe: need the same number (>= 1) of entries, got "
+                             f"{len(dyn.table_t)} and {len(dyn.table_Pe)}")
+        if any(b <= a for a, b in zip(dyn.table_t, dyn.table_t[1:])):
+            raise InputError(f"dynamics.table_t = {dyn.table_t}: must be strictly increasing")
+    if dyn.added_mass == "value" and dyn.added_mass_value <= 0:
+        raise InputError("dynamics.added_mass_value must be > 0 kg/m^2 when dynamics.added_mass = 'value'")
 
 
 def profile_table(scene: Scene) -> tuple[list[float], list[float]]:

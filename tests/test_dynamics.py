@@ -1,0 +1,229 @@
+"""Wall dynamics (monolithic_fsi/dynamics.py): the IDA wrapper on an oscillator with a known
+solution, the modal analysis on a clamped plate against the classical value, the quasi-static
+limit of a slow ramp, and the agreement of the linear stability with the time integration."""
+import math
+
+import numpy as np
+import pytest
+
+from monolithic_fsi.dynamics import (Dynamics, build_reduced, compute_modes, flux_corrected_pressure,
+                                     integrate_second_order, mass_matrix, panel_added_mass, resample,
+                                     run_dynamic, stability_curve)
+from monolithic_fsi.errors import InputError
+
+
+# ---------------------------------------------------------------------------------- SDOF oscillator
+def _sdof_exact(t, m, c, k, F0, W, q0, v0):
+    """Damped oscillator m q'' + c q' + k q = F0 cos(W t), underdamped."""
+    w0 = math.sqrt(k / m)
+    z = c / (2 * math.sqrt(k * m))
+    wd = w0 * math.sqrt(1 - z * z)
+    # particular solution
+    D = (k - m * W**2) ** 2 + (c * W) ** 2
+    a, b = F0 * (k - m * W**2) / D, F0 * c * W / D
+    qp0, vp0 = a, b * W
+    A = q0 - qp0
+    B = (v0 - vp0 + z * w0 * A) / wd
+    return np.exp(-z * w0 * t) * (A * np.cos(wd * t) + B * np.sin(wd * t)) + a * np.cos(W * t) + b * np.sin(W * t)
+
+
+def test_sdof_oscillator_through_ida_wrapper():
+    m, c, k, F0, W = 2.0, 0.8, 800.0, 5.0, 13.0  # w0 = 20 rad/s, zeta = 0.01
+    q0, v0 = 1e-2, -0.3
+    res = integrate_second_order([m], [c], [k], lambda t, q, v: np.array([F0 * math.cos(W * t)]), (0.0, 3.0),
+                                 [q0], [v0], rtol=1e-9, atol=1e-12)
+    exact = _sdof_exact(res.t, m, c, k, F0, W, q0, v0)
+    err = np.max(np.abs(res.q[:, 0] - exact)) / np.max(np.abs(exact))
+    assert err < 1e-6, err
+    # resampling at the paper's 0.25 s
+    t_out = np.arange(0, 3.0001, 0.25)
+    qo, _ = resample(res, t_out)
+    ex = _sdof_exact(t_out, m, c, k, F0, W, q0, v0)
+    assert np.max(np.abs(qo[:, 0] - ex)) / np.max(np.abs(ex)) < 1e-5
+    assert res.stats["steps"] > 10 and res.stats["residual_evaluations"] >= res.stats["steps"]
+
+
+def test_sdof_state_dependent_force_and_jacobian():
+    """A force k2 q (a negative spring) and -c2 v through the force Jacobian: the same oscillator."""
+    m, k, c, k2, c2 = 1.0, 500.0, 0.2, 100.0, 0.3
+    res = integrate_second_order([m], [c], [k], lambda t, q, v: np.array([k2 * q[0] - c2 * v[0]]), (0.0, 2.0),
+                                 [1e-3], [0.0], force_jacobian=lambda t, q, v: (np.array([[k2]]), np.array([[-c2]])),
+                                 rtol=1e-9, atol=1e-14)
+    exact = _sdof_exact(res.t, m, c + c2, k - k2, 0.0, 1.0, 1e-3, 0.0)
+    assert np.max(np.abs(res.q[:, 0] - exact)) < 1e-6 * 1e-3
+
+
+# ---------------------------------------------------------------------------------- modes
+def test_clamped_square_plate_first_frequency():
+    """Nearly flat (R = 50 m) clamped square plate, hex2: omega_1 = 35.99 / L^2 sqrt(D / (rho h))
+    (Leissa 1969, clamped square plate, lambda^2 = 35.985)."""
+    from monolithic_fsi.mesh import ShellMeshSpec, shell_mesh
+    from monolithic_fsi.structure import Material, WallModel
+
+    L, h, E, nu, rho, R = 0.04, 1e-3, 1e6, 0.3, 1000.0, 50.0
+    spec = ShellMeshSpec(R_outer=R, thickness=h, a=R * math.sin(L / 2 / R), b=L / 2, y_axis=R, n_circ=10,
+                         n_axial=10, n_thick=1)
+    model = WallModel(shell_mesh(spec), Material(E, nu), element="hex2")
+    basis = compute_modes(model, mass_matrix(model.basis, rho), 3)
+    Dp = E * h**3 / (12 * (1 - nu**2))
+    ref = 35.985 / L**2 * math.sqrt(Dp / (rho * h))
+    assert abs(basis.omega[0] / ref - 1) < 0.02, basis.omega[0] / ref
+    # the second and third modes of a square plate are degenerate (73.39 / L^2 ...)
+    assert abs(basis.omega[1] / basis.omega[2] - 1) < 1e-3
+    assert abs(basis.omega[1] / (73.394 / L**2 * math.sqrt(Dp / (rho * h))) - 1) < 0.03
+    # the modes are M-orthogonal and scaled to max 1
+    M = mass_matrix(model.basis, rho)
+    G = basis.phi.T @ (M @ basis.phi)
+    assert np.max(np.abs(G - np.diag(np.diag(G)))) < 1e-8 * np.max(np.diag(G))
+    assert np.allclose(np.max(np.abs(basis.phi), axis=0), 1.0)
+
+
+def test_ritz_augmentation_makes_the_static_response_exact():
+    from monolithic_fsi.mesh import ShellMeshSpec, shell_mesh
+    from monolithic_fsi.structure import Material, WallModel
+
+    model = WallModel(shell_mesh(ShellMeshSpec(n_circ=6, n_axial=4)), Material(1.68e6, 0.499), element="q2q1")
+    F = model.pressure_load("outer", np.linspace(0, 1, model.quadrature_points("outer").shape[1]) * 100.0)
+    M = mass_matrix(model.basis, 950.0)
+    exact = model.solve(F)
+    for n_static, tol in ((0, None), (1, 1e-8)):
+        b = compute_modes(model, M, 4, static_loads=F[:, None] if n_static else None)
+        u = b.phi @ ((b.phi.T @ F) / b.stiffness)
+        err = np.linalg.norm(u - exact) / np.linalg.norm(exact)
+        if tol is None:
+            assert err > 1e-3  # four modes alone are not enough for this load
+        else:
+            assert err < tol, err
+
+
+def test_panel_added_mass_and_input_errors():
+    assert panel_added_mass(1000.0, 0.012, 0.009) == pytest.approx(1000 / (math.pi * math.hypot(1 / 0.024, 1 / 0.018)))
+    from monolithic_fsi.dynamics import check_dynamics
+
+    with pytest.raises(InputError, match="table_t"):
+        check_dynamics(Dynamics(inlet="table", table_t=[0.0, 1.0], table_Pe=[0.0]))
+
+
+def test_flux_correction_vanishes_at_rest_and_opposes_closing():
+    x = np.linspace(-0.01, 0.01, 41)
+    h = (1e-3 + 5 * x**2)[None, :]
+    p = np.zeros_like(h)
+    q = np.array([2e-3])
+    assert np.allclose(flux_corrected_pressure(x, h, np.zeros_like(h), p, q, 1.2), 0.0)
+    closing = np.where(x < 0, -1e-3, 0.0)[None, :]  # the wall upstream of the throat moves down
+    dp = flux_corrected_pressure(x, h, closing, p, q, 1.2)
+    assert dp[0, 0] == pytest.approx(0.0, abs=1e-12)  # inlet pressure kept
+    assert abs(dp[0, 20]) < 1e-9  # jet pressure kept
+    assert np.all(dp[0, 5:20] > 0)  # squeezed-out air: less upstream flux, higher pressure
+
+
+# ---------------------------------------------------------------------------------- coupled
+@pytest.fixture(scope="module")
+def cheap_reduced():
+    from monolithic_fsi.scene import load_scene
+
+    scene = load_scene(None, ['flow.model="bernoulli_poiseuille"', "flow.nx=80", "wall.n_circ=10", "wall.n_axial=6",
+                              "loading.Pe_max=400"])
+    dyn = Dynamics(modes=6, ritz_loads=4, zeta=0.5, rtol=1e-4, atol=1e-9)
+    red, info = build_reduced(scene, dyn)
+    return scene, dyn, red, info
+
+
+def test_slow_ramp_converges_to_the_coupled_quasi_static_curve(cheap_reduced):
+    """A slow ramp (8 s to 400 Pa, heavily damped so that it stays below the onset) follows the
+    quasi-static curve of the full FE coupled solve."""
+    from monolithic_fsi.coupling.driver import MethodSettings, solve_ramp
+    from monolithic_fsi.coupling.problem import LoadStep
+
+    scene, dyn, red, _ = cheap_reduced
+    curve = stability_curve(red, [0.0, 100.0, 200.0, 300.0, 400.0])
+    assert all(r["max_real"] < 0 for r in curve["curve"])  # stable: a quasi-static limit exists
+    res = run_dynamic(scene, dyn=dyn, red=red)
+    samples = {round(s["Pe"], 6): s["A_c"] for s in res["samples"]}
+    steps = [LoadStep(Pe, scene.outlet_pressure(Pe), scene.loading.P_ext) for Pe in (0.0, 100.0, 200.0, 300.0, 400.0)]
+    recs = solve_ramp(red.problem, steps, MethodSettings(method="anderson", cv=1e-10, max_iterations=100))
+    A_qs = [red.problem.wall.area(r.outcome.d) for r in recs]
+    dA = A_qs[0] - min(A_qs)
+    assert dA > 1e-6  # the flow closes the duct by more than 1 mm^2
+    for st, A, row in zip(steps, A_qs, curve["curve"]):
+        print(f"Pe = {st.Pe:5.1f} Pa: A_c full FE {A * 1e6:.4f}, modal equilibrium {row['A_c'] * 1e6:.4f}, "
+              f"slow ramp {samples[st.Pe] * 1e6:.4f} mm^2 (dA = {dA * 1e6:.3f} mm^2)")
+        # measured: modal (6 modes + Ritz vectors) vs full FE within 1.5 % of dA (truncation); the slow ramp
+        # within 0.1 % of dA of the modal equilibrium (the quasi-static limit of the same reduced model)
+        assert abs(row["A_c"] - A) < 0.025 * dA
+        assert abs(samples[st.Pe] - row["A_c"]) < 0.002 * dA, (st.Pe, samples[st.Pe], row["A_c"])
+        assert abs(samples[st.Pe] - A) < 0.03 * dA
+    assert res["ida"]["steps"] > 0 and res["ida"]["flow_solves"] > 0
+
+
+def test_onset_consistency_growth_rates(cheap_reduced):
+    """Below and above the predicted onset (zeta = 0.02): the time integration of a perturbed
+    equilibrium decays resp. grows at the rate of the leading eigenvalue."""
+    from scipy.signal import argrelmax
+
+    scene, dyn0, red, _ = cheap_reduced
+    dyn = Dynamics(**{**dyn0.__dict__, "zeta": 0.02})
+    red.dyn, red.Cq = dyn, red.basis.damping(dyn)
+    try:
+        curve = stability_curve(red, np.linspace(0, 400, 9))
+        onset = curve["onset"]
+        assert onset is not None and onset["kind"] == "flutter"
+        for Pe in (0.5 * onset["Pe"], min(onset["Pe"] + 150.0, 400.0)):
+            q, _ = red.equilibrium(Pe)
+            lam, _, _ = red.eigenvalues(q, Pe)
+            J = red.jacobian(q, 0 * q, Pe)
+            r = integrate_second_order(red.Mq, red.Cq, red.Kq, lambda t, a, b: red.force(a, b, Pe), (0.0, 0.25),
+                                       q + 1e-6, None, force_jacobian=lambda t, a, b: J, rtol=1e-5, atol=1e-12)
+            amp = np.linalg.norm((r.q - q) * np.sqrt(red.Kq), axis=1)
+            pk = argrelmax(amp)[0]
+            pk = pk[r.t[pk] > 0.08]
+            rate = np.polyfit(r.t[pk], np.log(amp[pk]), 1)[0]
+            assert np.sign(rate) == np.sign(lam[0].real)
+            assert abs(rate - lam[0].real) < 0.15 * abs(lam[0].real) + 2.0, (Pe, rate, lam[0])
+    finally:
+        red.dyn, red.Cq = dyn0, red.basis.damping(dyn0)
+
+
+# ---------------------------------------------------------------------------------- CLI
+def test_cli_subcommands_stability_and_dynamic(tmp_path, monkeypatch, capsys):
+    import argparse
+
+    import monolithic_fsi.dynamics as dm
+
+    monkeypatch.setattr(dm, "dynamics_of", lambda scene: Dynamics(modes=3, ritz_loads=1, stability_points=3,
+                                                                   t_end=0.05, t_ramp=0.05, sample_dt=0.025,
+                                                                   rtol=1e-4, zeta=0.5, vtu_every=1))
+    parser = argparse.ArgumentParser()
+    sub = parser.add_subparsers(dest="command", required=True)
+    dm.register_stability(sub)
+    dm.register_dynamic(sub)
+    common = ["replica", "--set", 'flow.model="bernoulli_poiseuille"', "--set", "flow.nx=60", "--set", "wall.n_circ=6",
+              "--set", "wall.n_axial=4", "--set", "loading.Pe_max=100", "--output-dir", str(tmp_path), "-q"]
+    args = parser.parse_args(["stability", *common])
+    assert args.func(args, []) == 0
+    out = capsys.readouterr().out
+    assert "onset:" in out and "max Re" in out
+    assert (tmp_path / "replica_stability.json").is_file() and (tmp_path / "replica_stability.png").is_file()
+    args = parser.parse_args(["dynamic", *common])
+    assert args.func(args, []) == 0
+    assert "IDA steps" in capsys.readouterr().out
+    for name in ("replica_dynamic.json", "replica_dynamic.csv", "replica_dynamic.png", "replica_dynamic.pvd",
+                 "replica_dynamic_0000.vtu"):
+        assert (tmp_path / name).is_file(), name
+    import csv
+
+    rows = list(csv.DictReader(open(tmp_path / "replica_dynamic.csv")))
+    assert len(rows) == 3 and float(rows[-1]["Pe"]) == pytest.approx(100.0)
+
+
+@pytest.mark.slow
+def test_default_scene_onset():
+    """The default scene (RNSP, q2q1, 16 modes + Ritz, zeta = 0.05): onset near 125 Pa
+    (docs/dynamics.md), flutter near 39 Hz."""
+    from monolithic_fsi.dynamics import run_stability
+    from monolithic_fsi.scene import load_scene
+
+    res = run_stability(load_scene(None, []), dyn=Dynamics(stability_points=9))
+    on = res["onset"]
+    assert on is not None and on["kind"] == "flutter"
+    assert 100.0 < on["Pe"] < 200.0 and 35.0 < on["freq_Hz"] < 42.0
