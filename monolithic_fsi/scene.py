@@ -429,20 +429,21 @@ def check_scene(scene: Scene) -> None:
         raise InputError(f"wall.mesh = {w.mesh!r}: no such file ({scene.resolve(w.mesh)})")
     check_dynamics(scene.dynamics)
     if lo.outlet == "table":
-        if len(lo.outlet_Pe) != len(lo.outlet_Ps) or len(lo.outlet_Pe) < 1:
-            raise InputError(f"loading.outlet_Pe/outlet_Ps: need the same number (>= 1) of entries, got "
-                             f"{len(lo.outlet_Pe)} and {len(lo.outlet_Ps)}")
-        if any(b <= a for a, b in zip(lo.outlet_Pe, lo.outlet_Pe[1:])):
-            raise InputError(f"loading.outlet_Pe = {lo.outlet_Pe}: must be strictly increasing")
+        check_table("loading.outlet_Pe", lo.outlet_Pe, "loading.outlet_Ps", lo.outlet_Ps)
+
+
+def check_table(x_key: str, xs: list, y_key: str, ys: list) -> None:
+    """A piecewise-linear table: as many y as x (at least one), x strictly increasing."""
+    if len(xs) != len(ys) or len(xs) < 1:
+        raise InputError(f"{x_key}/{y_key.split('.')[-1]}: need the same number (>= 1) of entries, got "
+                         f"{len(xs)} and {len(ys)}")
+    if any(b <= a for a, b in zip(xs, xs[1:])):
+        raise InputError(f"{x_key} = {xs}: must be strictly increasing")
 
 
 def check_dynamics(dyn: Dynamics) -> None:
     if dyn.inlet == "table":
-        if len(dyn.table_t) != len(dyn.table_Pe) or len(dyn.table_t) < 1:
-            raise InputError(f"dynamics.table_t/table_Pe: need the same number (>= 1) of entries, got "
-                             f"{len(dyn.table_t)} and {len(dyn.table_Pe)}")
-        if any(b <= a for a, b in zip(dyn.table_t, dyn.table_t[1:])):
-            raise InputError(f"dynamics.table_t = {dyn.table_t}: must be strictly increasing")
+        check_table("dynamics.table_t", dyn.table_t, "dynamics.table_Pe", dyn.table_Pe)
     if dyn.added_mass == "value" and dyn.added_mass_value <= 0:
         raise InputError("dynamics.added_mass_value must be > 0 kg/m^2 when dynamics.added_mass = 'value'")
 

@@ -48,6 +48,16 @@ class FlowSolution:
         return np.array([np.interp(x0, self.x, p_k) for p_k in self.p])
 
 
+def stack_solutions(sols: list[FlowSolution], info: dict | None = None) -> FlowSolution:
+    """One FlowSolution of several slices from single-slice solutions on the same stations."""
+    return FlowSolution(x=sols[0].x, p=np.vstack([s.p for s in sols]), q=np.concatenate([s.q for s in sols]),
+                        tau_lower=np.vstack([s.tau_lower for s in sols]),
+                        tau_upper=np.vstack([s.tau_upper for s in sols]),
+                        separation_x=[row for s in sols for row in s.separation_x],
+                        reattachment_x=[row for s in sols for row in s.reattachment_x],
+                        marches=sum(s.marches for s in sols), info=info or {})
+
+
 class FlowModel(ABC):
     """A steady 2D channel-flow model.
 

@@ -35,7 +35,7 @@ from skfem import (MeshTri1, MeshTri2, ElementTriP1, ElementTriP2, ElementVector
 from skfem.helpers import grad, div, dot, ddot, mul
 
 from ..errors import InputError, SolverError
-from .base import Fluid, FlowModel, FlowSolution, check_channel, sign_changes
+from .base import Fluid, FlowModel, FlowSolution, check_channel, sign_changes, stack_solutions
 
 __all__ = ["solve_navier_stokes", "NavierStokesModel", "replica_gap"]
 
@@ -627,14 +627,7 @@ class NavierStokesModel(FlowModel):
             return solve_navier_stokes(x, hs, float(q[0]), self.fluid, p_in=p_in, **self.options)
         sols = [solve_navier_stokes(x, hs[k], float(q[k]), self.fluid, p_in=p_in, **self.options)
                 for k in range(hs.shape[0])]
-        return FlowSolution(x=x, p=np.vstack([s.p for s in sols]),
-                            q=np.concatenate([s.q for s in sols]),
-                            tau_lower=np.vstack([s.tau_lower for s in sols]),
-                            tau_upper=np.vstack([s.tau_upper for s in sols]),
-                            separation_x=[s.separation_x[0] for s in sols],
-                            reattachment_x=[s.reattachment_x[0] for s in sols],
-                            marches=sum(s.marches for s in sols),
-                            info={"slices": [s.info for s in sols]})
+        return stack_solutions(sols, info={"slices": [s.info for s in sols]})
 
     def solve_pressure_drop(self, x, h, p_in, p_out, q_guess=None, rtol: float = 1e-4,
                             max_iter: int = 20) -> FlowSolution:
@@ -677,11 +670,4 @@ class NavierStokesModel(FlowModel):
             sols.append(sb)
         if len(sols) == 1:
             return sols[0]
-        return FlowSolution(x=x, p=np.vstack([s.p for s in sols]),
-                            q=np.concatenate([s.q for s in sols]),
-                            tau_lower=np.vstack([s.tau_lower for s in sols]),
-                            tau_upper=np.vstack([s.tau_upper for s in sols]),
-                            separation_x=[s.separation_x[0] for s in sols],
-                            reattachment_x=[s.reattachment_x[0] for s in sols],
-                            marches=sum(s.marches for s in sols),
-                            info={"slices": [s.info for s in sols]})
+        return stack_solutions(sols, info={"slices": [s.info for s in sols]})
