@@ -38,8 +38,11 @@ class FlowSolution:
     q: np.ndarray  # (ns,) flux per unit width, m^2/s (negative: flow towards the inlet)
     tau_lower: np.ndarray  # (ns, nx) wall shear stress on the plate, Pa (> 0 for forward flow)
     tau_upper: np.ndarray  # (ns, nx) wall shear stress on the wall y = h, Pa (> 0 forward)
-    separation_x: list[list[float]] = field(default_factory=list)  # per slice, m
-    reattachment_x: list[list[float]] = field(default_factory=list)  # per slice, m
+    # per slice, m: the points of both walls, sorted (RNSP separates on the plate at the same x as
+    # on the wall, by the Prandtl transposition symmetry of its equations: the x then appears
+    # twice); per wall in info["walls"] where the model provides it
+    separation_x: list[list[float]] = field(default_factory=list)
+    reattachment_x: list[list[float]] = field(default_factory=list)
     marches: int = 0  # number of single-slice flow solves (marches, or Newton solves) used
     info: dict = field(default_factory=dict)  # model-specific diagnostics (iterations, ...)
 
