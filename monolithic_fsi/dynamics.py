@@ -751,17 +751,17 @@ def write_stability(results: dict, scene, out_dir: Path) -> list[Path]:
 # CLI
 # ----------------------------------------------------------------------------------------------
 def _scene_args(p) -> None:
-    p.add_argument("scene", help="scene TOML file, or the name of a built-in scene ('replica')")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                   help="override a scene value (TOML literal), e.g. --set dynamics.zeta=0.02; repeatable")
+    from .cli import _scene_arg  # the scene, --set and --preset, as every scene command
+
+    _scene_arg(p)
     p.add_argument("--output-dir", help="directory for the results (default: output.directory)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
 
 
 def _load(args):
-    from .scene import load_scene
+    from .cli import _load as load
 
-    return load_scene(args.scene, args.overrides)
+    return load(args)
 
 
 def cmd_stability(args, petsc_args=()) -> int:
