@@ -182,9 +182,11 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.set_defaults(func=cmd_compare)
 
     from .dynamics import register_dynamic, register_stability
+    from .tradeoff import register as register_tradeoff
     from .validate import register as register_validate
 
     register_validate(sub)
+    register_tradeoff(sub)
     register_stability(sub)
     register_dynamic(sub)
     return parser

@@ -122,7 +122,8 @@ class Flow:
     nx: int = param(100, "stations along x", lo=3, hi=100000,
                     source="docs/rnsp.md: 100 x 140 clustered is within 0.26 % (P_c^0) and 0.05 % (q) of the "
                            "paper's 2000 x 1000 over 25-800 Pa")
-    ny: int = param(140, "points across the gap", lo=3, hi=20000, source="docs/rnsp.md (see nx)")
+    ny: int = param(140, "points across the gap (RNSP needs at least 8)", lo=8, hi=20000,
+                    source="docs/rnsp.md (see nx)")
     x_cluster: float = param(3.0, "clustering of the stations at the constriction (0 = uniform)", lo=0, hi=20,
                              source="docs/rnsp.md (see nx)")
     y_cluster: float = param(1.5, "clustering of the points at both walls (0 = uniform)", lo=0, hi=20,

@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from ..errors import InputError
 from ..geometry import Slices, constriction_area, constriction_height
 from .interface import Wall, check_open
 
@@ -55,6 +56,10 @@ class FEWall(Wall):
         self.slices, self.slice_z = slices, slices.z
         self.R, self.a, self.b, self.h_c0 = R, window_a, window_b, h_c0
         self.outer = model.boundary_dofs("outer")
+        if np.intersect1d(self.outer, model.free).size == 0:
+            raise InputError("wall mesh: every node of the wet surface is clamped (the window has no free node), "
+                             "so the wall would be rigid; use at least wall.n_circ = 2 and wall.n_axial = 2 with "
+                             "hex1, or wall.model = 'rigid'")
         self.size = self.outer.size
         self.structure_solves = 0
         W = duct_width if duct_width is not None else float(slices.edges[-1] - slices.edges[0])

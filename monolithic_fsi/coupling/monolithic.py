@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import SolverError
+
 from .problem import CoupledProblem, LoadStep, StepOutcome
 from .quasi_newton import IQNILS
 from .snes import merged_options, outcome_of, parse_petsc_args, snes_solve
@@ -45,6 +47,9 @@ class MonolithicSolver:
         if self._scale is None:
             unit = np.ones((problem.wall.gap(problem.rest(0.0), check=False).shape[0], problem.x.size))
             self._scale = float(np.max(np.abs(problem.wall.response(unit))))
+            if not self._scale > 0:
+                raise SolverError("monolithic: the wall does not move under the air pressure (zero response): "
+                                  "nothing to couple", reason="rigid wall")
         return self._scale
 
     def flux_scale(self, problem: CoupledProblem, step: LoadStep, d0: np.ndarray, q0: np.ndarray) -> np.ndarray:

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
-from .base import FlowModel, FlowSolution, Fluid, check_channel
+from .base import FlowModel, FlowSolution, Fluid, check_channel, stack_solutions
 
 
 NARROWEST_RTOL = 1e-7  # gaps within this relative distance of the minimum count as the minimum
@@ -71,6 +71,9 @@ class Bernoulli(FlowModel):
     def solve_flux(self, x, h, q, p_in: float = 0.0) -> FlowSolution:
         x, h = check_channel(x, h)
         q = np.broadcast_to(np.asarray(q, dtype=float), (h.shape[0],)).copy()
+        if np.any(q < 0) and np.any(q > 0):  # slices flowing both ways: one direction at a time
+            return stack_solutions([self.solve_flux(x, h[k:k + 1], q[k:k + 1], p_in) for k in range(q.size)],
+                                   info={"model": self.name})
         if np.any(q < 0):
             sol = self.solve_flux(-x[::-1], h[:, ::-1], -q, p_in=0.0)
             return _mirror(sol, shift=p_in - sol.p[:, -1])

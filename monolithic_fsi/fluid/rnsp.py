@@ -30,6 +30,8 @@ from .grids import eta_grid, x_grid
 from . import rnsp_kernel as K
 
 _SOLVERS = ("auto", "march", "global")
+AUTO_GLOBAL_MAX_POINTS = 200_000  # grid points beyond which 'auto' does not fall back to 'global'
+
 _PROFILES = ("poiseuille", "flat")
 
 
@@ -254,6 +256,12 @@ class RNSP(FlowModel):
         the flux is q_ref. init: dict with dimensional fields u (nx, n), W (nx, n) in m/s,
         p (nx,) relative to the inlet, q. Returns dict like _march plus fields and history.
         """
+        n_grid = x.size * self.eta.size
+        if self.solver == "auto" and n_grid > AUTO_GLOBAL_MAX_POINTS:
+            # the sparse LU of the whole grid grows past several GB on the paper's 2000 x 1000
+            raise SolverError(f"RNSP march failed and the grid ({x.size} x {self.eta.size} = {n_grid} points) is "
+                              f"too large for the automatic global fallback (at most {AUTO_GLOBAL_MAX_POINTS}); "
+                              "use a coarser grid, or flow.solver = 'global' explicitly", reason="march failed")
         nx = x.size
         n = self.eta.size
         m = 2 * (n - 2)
