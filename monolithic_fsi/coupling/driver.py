@@ -147,7 +147,7 @@ def _solve_with_cuts(problem, target: LoadStep, Ps_from: float, solve, history, 
         except SolverError as exc:  # GapClosedError is a SolverError too
             failures.append(f"{'closure' if isinstance(exc, GapClosedError) else 'no convergence'} with "
                             f"{n_sub} sub-step(s): {exc}")
-            if cuts >= settings.max_cuts:
+            if cuts >= settings.max_cuts or target.Pe == Pe_from:  # (no increment left to cut)
                 label = "gap closed" if isinstance(exc, GapClosedError) else "did not converge"
                 raise SolverError(
                     f"load step {index + 1} (Pe = {target.Pe:g} Pa) {label} after {cuts} cut(s) of the load "
