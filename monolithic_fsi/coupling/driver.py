@@ -191,8 +191,8 @@ def step_results(problem: CoupledProblem, slices, records: list[StepRecord], x_c
         o = rec.outcome
         h = problem.wall.gap(o.d, check=False)
         r = step_record(rec.step.Pe, rec.step.Ps, o.flow, problem.x, h, slices, x_c16)
-        z_area, hc_area = problem.wall.constriction_profile(o.d)
-        r.update(A_c=problem.wall.area(o.d) if hasattr(problem.wall, "area") else r["A_c"],
+        z_area, hc_area = profile = problem.wall.constriction_profile(o.d)
+        r.update(A_c=problem.wall.area(o.d, profile),
                  A_c_slices=r["A_c"], h_c_area=hc_area.tolist(), z_area=z_area.tolist(),
                  iterations=o.iterations, fluid_marches=rec.fluid_marches, G_calls=rec.G_calls,
                  residual=o.residual, converged=o.converged, reason=o.reason, residual_history=o.history,

@@ -143,8 +143,9 @@ class FEWall(Wall):
                 h_c[i] = constriction_height(self.x_probe, Y[None, :])[0][0]
         return self.z_area, h_c
 
-    def area(self, d: np.ndarray) -> float:
-        return constriction_area(*self.constriction_profile(d))
+    def area(self, d: np.ndarray, profile: tuple[np.ndarray, np.ndarray] | None = None) -> float:
+        """A_c = trapezoid of h_c(z) over the duct (m^2); pass ``profile`` if already computed."""
+        return constriction_area(*(self.constriction_profile(d) if profile is None else profile))
 
 
 def _exact_gap(x: np.ndarray, h_c0: float, R: float) -> np.ndarray:

@@ -22,6 +22,7 @@ class Wall(ABC):
 
     size: int
     structure_solves: int = 0
+    slice_width: float | np.ndarray = 1.0  # m; 1: a plain 2D channel, per unit width
 
     @abstractmethod
     def rest(self, P_ext: float) -> np.ndarray:
@@ -43,6 +44,11 @@ class Wall(ABC):
 
         h_c, _ = constriction_height(self.x, self.gap(d))
         return self.slice_z, h_c
+
+    def area(self, d: np.ndarray, profile: tuple[np.ndarray, np.ndarray] | None = None) -> float:
+        """A_c (m^2); default: h_c of each slice times its width."""
+        _, h_c = self.constriction_profile(d) if profile is None else profile
+        return float(np.sum(h_c * self.slice_width))
 
 
 def check_open(h: np.ndarray, x: np.ndarray, what: str = "wall") -> np.ndarray:
