@@ -48,14 +48,19 @@ def slice_probe_points(w, spec, n_slices=5, nx=41):
     return w.surface_points(X.ravel(), Z.ravel())
 
 
+def build_wall(el, nc, na, nt):
+    """The window mesh spec and its factorized wall for one benchmark case."""
+    spec = paper_mesh_spec(n_circ=nc, n_axial=na, n_thick=nt)
+    return spec, WallModel(shell_mesh(spec), Material(E, NU), el)
+
+
 def bench_factor(cases):
     print("\n## 1. Factorisation and solve (SuperLU, SymmetricMode, MMD_AT_PLUS_A)")
     print(f"{'element':7s} {'mesh':>9s} {'DOFs':>7s} {'assemble s':>10s} {'factor s':>9s} "
           f"{'nnz(L+U)':>10s} {'MB':>7s} {'load+solve ms':>13s}")
     rows = []
     for el, nc, na, nt in cases:
-        spec = paper_mesh_spec(n_circ=nc, n_axial=na, n_thick=nt)
-        w = WallModel(shell_mesh(spec), Material(E, NU), el)
+        spec, w = build_wall(el, nc, na, nt)
         pq = np.full(w.quadrature_points().shape[1], 50.0)
         t = best_of(lambda: w.solve(w.water_load(P_EXT) + w.air_load_qp(pq)))
         r = dict(element=el, mesh=f"{nc}x{na}x{nt}", dofs=w.n_dofs,
@@ -71,8 +76,7 @@ def bench_factor(cases):
 
 def bench_orderings(el, nc, na, nt):
     print(f"\n## 1b. SuperLU orderings on {el} {nc}x{na}x{nt}")
-    spec = paper_mesh_spec(n_circ=nc, n_axial=na, n_thick=nt)
-    w = WallModel(shell_mesh(spec), Material(E, NU), el)
+    _, w = build_wall(el, nc, na, nt)
     K = w.K[w.free][:, w.free].tocsc()
     b = w.water_load(P_EXT)[w.free]
     out = []
@@ -100,8 +104,7 @@ def bench_compliance(cases):
           f"{'factor path ms':>14s} {'crossover iters':>15s}")
     rows = []
     for el, nc, na, nt in cases:
-        spec = paper_mesh_spec(n_circ=nc, n_axial=na, n_thick=nt)
-        w = WallModel(shell_mesh(spec), Material(E, NU), el)
+        spec, w = build_wall(el, nc, na, nt)
         P = w.probe(slice_probe_points(w, spec))[1::3]  # u_y rows only
         nq = w.quadrature_points().shape[1]
         pq = np.full(nq, 50.0)
