@@ -39,7 +39,9 @@ class MethodRun:
 
 
 def fresh_problem(template: CoupledProblem) -> CoupledProblem:
-    """Same flow model and wall (factor reused), new counters and no warm start."""
+    """Same flow model and wall (factor reused), new counters and no warm start: the flow model's
+    memory of earlier solves is cleared too, so a method's count does not depend on the order."""
+    template.flow.reset_warm_start()
     return CoupledProblem(template.flow, template.wall, template.x, h_floor=template.h_floor)
 
 

@@ -1,29 +1,84 @@
 """The monolithic variant: the slice fluxes join the displacement as unknowns of one system.
 
-Unknowns X = [d, q_1..q_N]. Residuals:
-    R_d = d - G_q(d, q)                    G_q: the flow solved for the given fluxes (one march
-                                           per slice, no root find), pressure to displacement;
-    R_q = s (Ps - p_k(x_out)),  k = 1..N   the imposed pressure drop of each slice,
-with s (m/Pa) the largest wall displacement per pascal of uniform air pressure, so that R_q is
-the displacement that the pressure mismatch would cause: both parts are in metres and the same
-test max |R| < cv judges them. The flux unknowns are scaled to metres too, q~ = s (dp_out/dq) q,
-so that dR_q/dq~ = 1 like the identity part of dR_d/dd (without it the Krylov solver of the
-Newton step sees a condition number of ~1e3 and stalls). With that scaling x - R(x) is also a
-sensible fixed-point map (a frozen-slope Newton update of each flux beside d <- G(d)), so the
-fixed-point accelerators (anderson, ngmres, qn) apply to the monolithic system as well. Each residual evaluation costs exactly
-one march per slice; starting a load step costs one nested solve and one march per slice for
-dp_out/dq. Solved by SNES (default Newton-Krylov, matrix-free); any SNES type and option passes
-through (``-snes_type`` included).
+Unknowns X = [d, q~], q~ the slice fluxes in metres (below). One evaluation of the system costs
+exactly one march per slice: the flow is solved for the given fluxes (no root find), which gives
+the pressure p(x) of each slice and its outlet value p_out, generally not the imposed Ps.
+
+The fixed-point map (a linearized nested solve). With S_k(x) = dp_k(x)/dq_k, the sensitivity of
+slice k's pressure profile to its flux, measured once per load step by a forward difference:
+    dq_k   = (Ps - p_out,k) / S_k(x_out)          the flux correction that would meet Ps;
+    p*_k   = p_k + S_k dq_k                        the pressure with that correction, to first order;
+    H(X)   = [rest(P_ext) + response(p*),  q + dq].
+The wall is thus loaded as if the flux had been corrected, which is, to first order in dq, what
+the nested map G(d) of the segregated scheme does with its root find; H is then insensitive to
+q to first order, and the quasi-Newton model only has to learn the wall-geometry coupling.
+Without the correction (the wall loaded by p at the uncorrected flux) it needed 5-9 iterations
+per load step instead of 2-4 (measured on the default scene, docs/coupling.md). At a fixed point
+dq = 0, p* = p and d = G(d): the solution of the nested problem, whatever S is; S only shapes
+the path. Measuring S at each step's start costs one march per slice; S reused from an earlier
+step (rescaled by the inertial law dp/dq ~ q) cost as many marches in extra iterations.
+
+Residual R = X - H(X), judged by the same test as every method, max |R| < cv: the d part is the
+displacement change of one more pass (with the corrected pressure, which is the segregated
+scheme's quantity to first order); the flux part is scaled to metres, q~ = c q with
+c = -s S(x_out) and s the largest wall displacement per pascal of uniform air pressure, so that
+|R_q| = s |Ps - p_out| is the displacement the outlet mismatch would cause and dR_q/dq~ = 1 like
+the identity part of dR_d/dd (unscaled, the Krylov solver of a Newton step sees a condition
+number of ~1e3 and stalls).
+
+Solved by our IQN-ILS (the default, secant information reused across load steps) or by any SNES
+type on R (``inner`` or the PETSc option snes_type, which wins). The accepted flow reports p* and
+q + dq (the flux correction applied to first order); its shear stresses and separation points
+are those of the march at q.
 """
 from __future__ import annotations
+
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ..errors import SolverError
+from ..fluid.base import FlowSolution
 
 from .problem import CoupledProblem, LoadStep, StepOutcome
 from .quasi_newton import IQNILS
 from .snes import merged_options, outcome_of, parse_petsc_args, snes_solve
+
+
+@dataclass
+class FluxSensitivity:
+    """dp/dq of every slice's pressure profile, measured at the fluxes ``q`` (Pa s/m^2)."""
+
+    S: np.ndarray  # (n_slices, nx)
+    q: np.ndarray  # (n_slices,) fluxes of the measurement, m^2/s
+
+    @property
+    def outlet(self) -> np.ndarray:
+        return self.S[:, -1]
+
+
+def measure_sensitivity(problem: CoupledProblem, step: LoadStep, d: np.ndarray, q: np.ndarray,
+                        base: FlowSolution, rel_step: float = 1e-4) -> FluxSensitivity:
+    """Forward difference of the pressure profiles in q at (d, q); ``base`` is the flow there,
+    so the measurement costs one extra march per slice."""
+    dq = rel_step * np.maximum(np.abs(q), 1e-3 * max(float(np.max(np.abs(q))), 1e-6))
+    dq = np.where(q < 0, -dq, dq)  # step away from q = 0
+    S = (problem.solve_flow_flux(d, step, q + dq).p - base.p) / dq[:, None]
+    outlet = S[:, -1]
+    bad = ~(np.isfinite(outlet) & (outlet < 0))
+    if np.any(bad):
+        # the outlet pressure must fall as the flux grows; a slice where it does not (a march at
+        # its limit) gets no profile correction and the largest outlet slope of the others
+        good = outlet[~bad]
+        S = np.where(bad[:, None], 0.0, S)
+        S[bad, -1] = -np.abs(good).max() if good.size else -1.0
+    return FluxSensitivity(S, q.copy())
+
+
+def corrected_flow(sol: FlowSolution, sens: FluxSensitivity, Ps: float) -> tuple[FlowSolution, np.ndarray]:
+    """(the flow with the first-order flux correction that meets Ps, the correction dq)."""
+    dq = (Ps - sol.p[:, -1]) / sens.outlet
+    return replace(sol, p=sol.p + sens.S * dq[:, None], q=sol.q + dq), dq
 
 
 class MonolithicSolver:
@@ -39,11 +94,10 @@ class MonolithicSolver:
         self.options = merged_options(self.method, {**options, **cli}, None)  # command line wins
         self.iqn = IQNILS(cv, max_it, reuse=reuse) if self.method == "iqnils" else None
         self._scale: float | None = None
-        self._slope: np.ndarray | None = None  # d p_out / d q of the slices, reused across steps
-        self._slope_q: np.ndarray | None = None
         self._dp_prev: float = 0.0
 
     def pressure_scale(self, problem: CoupledProblem) -> float:
+        """s: the largest wall displacement per pascal of uniform air pressure, m/Pa."""
         if self._scale is None:
             unit = np.ones((problem.wall.gap(problem.rest(0.0), check=False).shape[0], problem.x.size))
             self._scale = float(np.max(np.abs(problem.wall.response(unit))))
@@ -52,50 +106,49 @@ class MonolithicSolver:
                                   "nothing to couple", reason="rigid wall")
         return self._scale
 
-    def flux_scale(self, problem: CoupledProblem, step: LoadStep, d0: np.ndarray, q0: np.ndarray) -> np.ndarray:
-        """d p_out / d q of every slice at (d0, q0), by one forward difference (Pa s/m^2)."""
-        dq = 1e-4 * np.maximum(np.abs(q0), 1e-3 * max(float(np.max(np.abs(q0))), 1e-6))
-        p0 = problem.solve_flow_flux(d0, step, q0).p[:, -1]
-        p1 = problem.solve_flow_flux(d0, step, q0 + dq).p[:, -1]
-        slope = (p1 - p0) / dq
-        return np.where(slope < 0, slope, -np.abs(slope).max(initial=1.0))
-
-    def solve_step(self, problem: CoupledProblem, step: LoadStep, d0: np.ndarray) -> StepOutcome:
-        n = d0.size
+    def initial_fluxes(self, problem: CoupledProblem, step: LoadStep, d0: np.ndarray) -> np.ndarray:
         q_prev = problem.q_guess
+        dp = abs(step.Pe - step.Ps)
         if q_prev is None or not np.any(q_prev):  # no flux yet: one nested solve starts the fluxes
             q0 = problem.solve_flow(d0, step).q.copy()
         else:  # the previous step's fluxes, scaled like Bernoulli's q ~ sqrt(dp)
-            dp_prev = self._dp_prev if self._dp_prev else abs(step.Pe - step.Ps)
-            q0 = q_prev * np.sqrt(abs(step.Pe - step.Ps) / max(dp_prev, 1e-12))
-        self._dp_prev = abs(step.Pe - step.Ps)
-        s = self.pressure_scale(problem)
-        if self._slope is None or not np.allclose(q0, self._slope_q, rtol=0.5):
-            self._slope, self._slope_q = self.flux_scale(problem, step, d0, q0), q0.copy()
-        c = -s * self._slope  # m per (m^2/s); p_out falls as q grows
+            q0 = q_prev * np.sqrt(dp / max(self._dp_prev or dp, 1e-12))
+        self._dp_prev = dp
+        return q0
+
+    def solve_step(self, problem: CoupledProblem, step: LoadStep, d0: np.ndarray) -> StepOutcome:
+        n = d0.size
+        q0 = self.initial_fluxes(problem, step, d0)
+        base = problem.solve_flow_flux(d0, step, q0)  # also the first evaluation of the map
+        sens = measure_sensitivity(problem, step, d0, q0, base)
+        c = -self.pressure_scale(problem) * sens.outlet  # m per (m^2/s)
+        rest = problem.rest(step.P_ext)
+        X0 = np.concatenate([d0, q0 * c])
+        cache = {X0.tobytes(): base}  # the base march is not repeated
+        flows: dict[bytes, FlowSolution] = {}  # the corrected flow of the latest iterates
+
+        def H(X):
+            key = X.tobytes()
+            sol = cache.pop(key, None) or problem.solve_flow_flux(X[:n], step, X[n:] / c)
+            problem.counters.G_calls += 1
+            flow, dq = corrected_flow(sol, sens, step.Ps)
+            flows[key] = flow
+            if len(flows) > 16:
+                flows.pop(next(iter(flows)))
+            return np.concatenate([rest + problem.wall.response(flow.p), (X[n:] / c + dq) * c])
+
+        if self.iqn is not None:
+            X, r, ok, k, hist = self.iqn.solve(H, X0)
+            flow = flows[X.tobytes()]
+            problem.q_guess = flow.q
+            reason = f"max |R| < cv after {k} iterations" if ok else f"iteration cap {k} reached"
+            return StepOutcome(d=X[:n], flow=flow, converged=ok, reason=reason, iterations=k,
+                               residual=hist[-1], history=hist)
 
         def residual(X):
-            d, q = X[:n], X[n:] / c
-            sol = problem.solve_flow_flux(d, step, q)
-            problem.counters.G_calls += 1
-            r_d = d - (problem.rest(step.P_ext) + problem.wall.response(sol.p))
-            r_q = s * (step.Ps - sol.p[:, -1])
-            return np.concatenate([r_d, r_q]), sol
+            r = X - H(X)
+            return r, flows[X.tobytes()]
 
-        X0 = np.concatenate([d0, q0 * c])
-        if self.iqn is not None:
-            flows = {}
-
-            def H(X):
-                r, sol = residual(X)
-                flows[X.tobytes()] = sol
-                return X - r
-
-            X, r, ok, k, hist = self.iqn.solve(H, X0)
-            problem.q_guess = X[n:] / c
-            reason = f"max |R| < cv after {k} iterations" if ok else f"iteration cap {k} reached"
-            return StepOutcome(d=X[:n], flow=flows[X.tobytes()], converged=ok, reason=reason, iterations=k,
-                               residual=hist[-1], history=hist)
         run = snes_solve(residual, X0, self.method, self.cv, self.max_it, self.options)
-        problem.q_guess = run.x[n:] / c
+        problem.q_guess = run.extra.q
         return outcome_of(run, run.x[:n], run.extra, self.cv)

@@ -71,6 +71,10 @@ class FlowModel(ABC):
 
     name: str = "abstract"
 
+    def reset_warm_start(self) -> None:
+        """Forget what earlier solves left for the next one (flux guesses, curvature models), so
+        that a run's cost does not depend on what was solved before it. Stateless models: no-op."""
+
     @abstractmethod
     def stations(self, x_in: float, x_out: float) -> np.ndarray:
         """The x stations (m) on which this model wants the gap h to be given."""

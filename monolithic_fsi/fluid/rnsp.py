@@ -515,6 +515,9 @@ class RNSP(FlowModel):
             return dict(u=w["u"] * r, W=w["W"] * r, p=w["p"] * r * r, q=q), 0
         return self._fields_from_march(x, h1, q)
 
+    def reset_warm_start(self) -> None:
+        self._warm.clear()
+
     def _store_warm(self, x, k, g):
         if self.warm_start:
             self._warm[(x.size, self.eta.size, k)] = dict(x=x.copy(), u=g["u"], W=g["W"],
