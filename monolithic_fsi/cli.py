@@ -138,6 +138,8 @@ def cmd_mesh(args, petsc_args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .compare import DEFAULT_METHODS
+
     parser = argparse.ArgumentParser(
         prog="monolithic-fsi",
         description="Flow-induced collapse of the pharyngeal airway: RNSP flow in slices, 3D linear-elastic "
@@ -172,8 +174,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     cmp_ = sub.add_parser("compare", help="coupling methods (and slice counts) side by side on one scene")
     _scene_arg(cmp_)
-    cmp_.add_argument("--methods", default="segregated,aitken,nrichardson,anderson,ngmres,qn,newtonls,monolithic",
-                      help="comma-separated coupling methods (default: %(default)s)")
+    cmp_.add_argument("--methods", default=DEFAULT_METHODS,
+                      help="comma-separated coupling methods, METHOD+bernoulli for the method preconditioned "
+                           "by the model Jacobian (default: %(default)s)")
     cmp_.add_argument("--slices", default="", help="comma-separated slice counts to compare, e.g. 5,10")
     cmp_.add_argument("--ref-method", default="anderson", help="method of the reference solution")
     cmp_.add_argument("--ref-factor", type=float, default=1e3, help="the reference uses cv / this factor")

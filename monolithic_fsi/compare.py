@@ -16,8 +16,12 @@ import numpy as np
 
 from .coupling.driver import MethodSettings, build_coupled, settings_of, solve_ramp, step_results
 from .coupling.problem import CoupledProblem, LoadStep
-from .errors import SolverError
+from .errors import InputError, SolverError
 from .io import atomic_write_csv, atomic_write_text
+
+JACOBIANS = ("bernoulli",)
+DEFAULT_METHODS = ("segregated,aitken,nrichardson,anderson,ngmres,qn,newtonls,iqnils,monolithic,"
+                   "iqnils+bernoulli,anderson+bernoulli,monolithic+bernoulli")
 
 
 @dataclass
@@ -71,9 +75,25 @@ def compare_methods(scene, methods: list[str], *, ref_method: str = "anderson", 
                      scene.geometry.x_c16, progress)
     if ref.steps is None:
         raise SolverError(f"compare: the reference solve failed: {ref.error}", reason="reference failed")
-    runs = [run_method(template, slices, steps, replace(base, method=m), m, scene.geometry.x_c16, progress)
+    runs = [run_method(template, slices, steps, settings_for(base, m), m, scene.geometry.x_c16, progress)
             for m in methods]
     return ref, runs
+
+
+def settings_for(base: MethodSettings, spec: str) -> MethodSettings:
+    """The settings of a method spec: a method name, or "METHOD+JACOBIAN" (e.g. monolithic+bernoulli)
+    for the method preconditioned by that model Jacobian."""
+    from .coupling.driver import METHODS
+
+    method, _, jacobian = spec.partition("+")
+    if method not in METHODS:
+        raise InputError(f"compare --methods: {method!r} is not a coupling method; allowed: {', '.join(METHODS)}")
+    if jacobian and jacobian not in JACOBIANS:
+        raise InputError(f"compare --methods: {spec!r}: model Jacobian {jacobian!r} unknown; allowed: "
+                         f"{', '.join(JACOBIANS)}")
+    if jacobian and method in ("segregated", "aitken"):
+        raise InputError(f"compare --methods: {spec!r}: the {method} scheme takes no model Jacobian")
+    return replace(base, method=method, jacobian=jacobian or base.jacobian)
 
 
 def compare_slices(scene, counts: list[int], progress=lambda m: None) -> list[MethodRun]:

@@ -176,6 +176,9 @@ class Coupling:
                        lo=0, hi=50)
     inner: str = param("iqnils", "monolithic: solver of the flux-augmented system, iqnils or a SNES type",
                        choices=("iqnils", "nrichardson", "anderson", "ngmres", "qn", "newtonls", "newtontr"))
+    jacobian: str = param("none", "approximate Jacobian of the coupled residual used as a preconditioner: none, or "
+                          "bernoulli (the flow sensitivity of the Bernoulli-Poiseuille model, docs/coupling.md)",
+                          choices=("none", "bernoulli"))
     max_cuts: int = param(3, "halvings of a load step that fails (not converged or the gap closes) before "
                           "the run stops with an error; the segregated scheme accepts its it iterations as "
                           "the paper does", lo=0, hi=20)

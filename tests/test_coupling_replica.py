@@ -24,7 +24,8 @@ COARSE = ["flow.nx=150", "flow.ny=40", "loading.P_ext=300"]
 @pytest.fixture(scope="module")
 def comparison():
     scene = load_scene(None, COARSE)
-    methods = ["segregated", "aitken", "nrichardson", "anderson", "ngmres", "qn", "newtonls", "monolithic"]
+    methods = ["segregated", "aitken", "nrichardson", "anderson", "ngmres", "qn", "newtonls", "iqnils", "monolithic",
+               "iqnils+bernoulli", "anderson+bernoulli", "monolithic+bernoulli"]
     return scene, *compare_methods(scene, methods)
 
 
@@ -87,3 +88,62 @@ def test_run_json_has_the_coupled_keys(tmp_path):
     for key in ("method", "fluid_marches", "structure_solves", "wall_time_s"):
         assert key in res["totals"]
     assert len(step["h_c"]) == len(step["z"]) == scene.geometry.slices
+
+
+def test_fewest_marches_with_the_model_preconditioned_monolithic_system(comparison):
+    # the monolithic system (one march per slice per evaluation) preconditioned by the model
+    # Jacobian needs at most a third of the paper's scheme's marches, at a tighter accuracy
+    # (measured on the default grid: 160-165 of 613, docs/coupling.md)
+    scene, ref, runs = comparison
+    by = {r.label: r for r in runs}
+    seg, best = by["segregated"], by["monolithic+bernoulli"]
+    assert 3 * best.fluid_marches <= seg.fluid_marches
+    for q in ("A_c", "P_c0"):
+        err = lambda r: np.max(np.abs(getattr(r, q) - getattr(ref, q)))
+        assert err(best) <= err(seg), q
+
+
+def test_on_a_soft_replica_picard_breaks_down_where_quasi_newton_converges():
+    # E = 0.5 MPa (a third of the latex's): at load step 3 the unrelaxed Picard pass of the
+    # paper's scheme (and SNES nrichardson) lands on a constriction whose flow RNSP cannot solve
+    # (the march and its global Newton fail); IQN-ILS, whose first pass is relaxed and whose next
+    # ones follow its secant model, converges at every load step
+    from dataclasses import replace
+
+    from monolithic_fsi.compare import fresh_problem
+    from monolithic_fsi.coupling.driver import build_coupled, settings_of, solve_ramp
+    from monolithic_fsi.coupling.problem import LoadStep
+
+    scene = load_scene(None, ["wall.E=5e5", "coupling.max_cuts=0"])
+    template, _ = build_coupled(scene)
+    steps = [LoadStep(Pe, scene.outlet_pressure(Pe), scene.loading.P_ext) for Pe in scene.ramp()]
+    for method in ("segregated", "nrichardson"):
+        with pytest.raises(SolverError) as err:
+            solve_ramp(fresh_problem(template), steps, replace(settings_of(scene), method=method))
+        assert "load step 3" in str(err.value) and err.value.reason and err.value.history
+        assert len(err.value.partial) == 2
+    records = solve_ramp(fresh_problem(template), steps, replace(settings_of(scene), method="iqnils"))
+    assert all(r.outcome.converged for r in records)
+
+
+def test_fe_wall_response_columns_are_its_responses_to_unit_pressures():
+    from monolithic_fsi.coupling.driver import build_coupled
+
+    problem, _ = build_coupled(load_scene(None, ["wall.n_circ=6", "wall.n_axial=4", "flow.nx=60", "flow.ny=30"]))
+    wall = problem.wall
+    shape = wall.gap(wall.rest(0.0), check=False).shape
+    cols = wall.loaded_columns(shape)
+    inside = np.nonzero(np.abs(problem.x) < scene_window_a())[0]
+    stations = np.divmod(cols, shape[1])[1]  # the window, and the neighbours its loads interpolate from
+    assert stations.min() >= inside[0] - 1 and stations.max() <= inside[-1] + 1
+    pick = cols[[0, cols.size // 2, -1]]
+    C = wall.response_columns(pick)
+    for j, c in enumerate(pick):
+        e = np.zeros(shape[0] * shape[1])
+        e[c] = 1.0
+        np.testing.assert_allclose(C[:, j], wall.response(e.reshape(shape)), rtol=1e-9,
+                                   atol=1e-12 * np.abs(C[:, j]).max())
+
+
+def scene_window_a() -> float:
+    return load_scene(None).geometry.window_a

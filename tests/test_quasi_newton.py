@@ -37,3 +37,27 @@ def test_reuse_of_the_previous_load_step_saves_evaluations():
     _, _, ok_r, k_r, _ = reusing.solve(lambda x: A @ x + 2 * b, np.zeros(n))
     assert ok_f and ok_r
     assert k_r <= 2 < k_f
+
+
+def test_a_failed_evaluation_is_retried_closer_to_the_best_iterate():
+    # a map whose evaluation fails (like a flow with no solution on a closed-down geometry) for
+    # |x| > 3, while the fixed point x = 2 lies inside: a first step that lands outside is halved
+    # back towards the best iterate instead of ending the solve
+    import pytest
+
+    from monolithic_fsi.errors import GapClosedError, SolverError
+
+    def H(x):
+        if np.max(np.abs(x)) > 3.0:
+            raise SolverError("no flow on this geometry", reason="march")
+        return 2.0 + 4.5 * (x - 2.0)  # from 0 the first (Picard) step jumps to -7
+
+    qn = IQNILS(cv=1e-10, max_it=30, reuse=0, omega0=1.0)
+    x, r, ok, k, hist = qn.solve(H, np.zeros(1))
+    assert ok and abs(x[0] - 2.0) < 1e-9 and qn.backtracks >= 1
+
+    def closed(x):
+        raise GapClosedError("closed", reason="gap closed")
+
+    with pytest.raises(GapClosedError):  # a closure is not retried: it is the caller's to cut
+        IQNILS(cv=1e-10, max_it=5).solve(closed, np.zeros(1))

@@ -35,6 +35,7 @@ class MethodSettings:
     petsc_args: tuple = ()
     reuse: int = 1  # load steps of secant history that iqnils keeps
     inner: str = "iqnils"  # solver of the monolithic system: iqnils or a SNES type
+    jacobian: str = "none"  # approximate Jacobian (preconditioner): none or bernoulli
 
 
 def make_step_solver(settings: MethodSettings) -> Callable[[CoupledProblem, LoadStep, np.ndarray], StepOutcome]:
@@ -49,15 +50,24 @@ def make_step_solver(settings: MethodSettings) -> Callable[[CoupledProblem, Load
     if m == "iqnils":
         from .quasi_newton import IQNILS
 
-        qn = IQNILS(settings.cv, settings.max_iterations, reuse=settings.reuse)
+        from .model_jacobian import StepPreconditioner
+
+        with_model = settings.jacobian != "none"
+        qn = IQNILS(settings.cv, settings.max_iterations, reuse=settings.reuse, omega0=1.0 if with_model else 0.5)
+        pre = StepPreconditioner() if with_model else None
 
         def iqnils_step(pb, st, d0):
             flows = {}
+            if pre is not None:
+                pre.start(pb, st)
 
             def H(d):
                 g = pb.G(d, st)
                 flows[d.tobytes()] = pb.last_flow
-                return g
+                if pre is None:
+                    return g
+                R = d - g  # the model-Newton map d - J^-1 R, tested on max |R|
+                return d - pre.apply(d, R, pb.last_flow), float(np.max(np.abs(R)))
 
             d, r, ok, k, hist = qn.solve(H, d0)
             reason = f"max |R| < cv after {k} iterations" if ok else f"iteration cap {k} reached"
@@ -69,13 +79,14 @@ def make_step_solver(settings: MethodSettings) -> Callable[[CoupledProblem, Load
         from .snes import SNESFixedPoint
 
         solver = SNESFixedPoint(m, settings.cv, settings.max_iterations, settings.petsc_options,
-                                list(settings.petsc_args))
+                                list(settings.petsc_args), jacobian=settings.jacobian)
         return solver.solve_step
     if m == "monolithic":
         from .monolithic import MonolithicSolver
 
         solver = MonolithicSolver(settings.cv, settings.max_iterations, settings.petsc_options,
-                                  list(settings.petsc_args), inner=settings.inner, reuse=settings.reuse)
+                                  list(settings.petsc_args), inner=settings.inner, reuse=settings.reuse,
+                                  jacobian=settings.jacobian)
         return solver.solve_step
     raise SolverError(f"coupling.method = {m!r}: unknown, allowed: {', '.join(METHODS)}")
 
@@ -166,7 +177,7 @@ def settings_of(scene, petsc_args=()) -> MethodSettings:
     return MethodSettings(method=c.method, cv=c.cv, iterations=c.iterations, max_iterations=c.max_iterations,
                           relaxation=c.relaxation, predictor=c.predictor, max_cuts=c.max_cuts,
                           petsc_options=dict(c.petsc_options), petsc_args=tuple(petsc_args), reuse=c.reuse,
-                          inner=c.inner)
+                          inner=c.inner, jacobian=c.jacobian)
 
 
 def build_coupled(scene):

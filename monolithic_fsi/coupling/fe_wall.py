@@ -107,6 +107,15 @@ class FEWall(Wall):
             return self._C @ pv
         return self._solve(self._load @ pv)[self.outer]
 
+    def loaded_columns(self, shape: tuple[int, int]) -> np.ndarray:
+        return np.nonzero(np.asarray(abs(self._load).sum(axis=0)).ravel())[0]
+
+    def response_columns(self, columns: np.ndarray) -> np.ndarray:
+        """Dense columns of C by multi-right-hand-side solves (counted as one solve each)."""
+        columns = np.asarray(columns)
+        self.structure_solves += int(columns.size)
+        return self.model.compliance(self.model.selector(self.outer), self._load[:, columns])
+
     def full_displacement(self, P_ext: float, p: np.ndarray) -> np.ndarray:
         """Displacement of every DOF (for the VTU output)."""
         return self._solve(self.model.water_load(P_ext) + self._load @ np.asarray(p, dtype=float).ravel())

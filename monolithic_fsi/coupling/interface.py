@@ -38,6 +38,20 @@ class Wall(ABC):
 
         With ``check`` a closed gap (h <= 0) raises GapClosedError."""
 
+    def loaded_columns(self, shape: tuple[int, int]) -> np.ndarray:
+        """Flat indices of the pressure stations (n_slices, nx) that load the wall; default: all."""
+        return np.arange(shape[0] * shape[1])
+
+    def response_columns(self, columns: np.ndarray) -> np.ndarray:
+        """The response to a unit pressure on each of the flat stations ``columns``: (size, len)."""
+        shape = self.gap(self.rest(0.0), check=False).shape
+        out = np.empty((self.size, len(columns)))
+        for j, c in enumerate(columns):
+            e = np.zeros(shape[0] * shape[1])
+            e[c] = 1.0
+            out[:, j] = self.response(e.reshape(shape))
+        return out
+
     def constriction_profile(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(z, h_c(z)) sampled across the duct for A_c; default: the slice centres."""
         from ..geometry import constriction_height
@@ -88,3 +102,11 @@ class SpringWall(Wall):
     def gap(self, d: np.ndarray, check: bool = True) -> np.ndarray:
         h = self.h0 - np.reshape(d, self.h0.shape)
         return check_open(h, self.x, "spring wall") if check else h
+
+    def loaded_columns(self, shape: tuple[int, int]) -> np.ndarray:
+        return np.nonzero(np.broadcast_to(self.mask, shape).ravel())[0]
+
+    def response_columns(self, columns: np.ndarray) -> np.ndarray:
+        out = np.zeros((self.size, len(columns)))
+        out[columns, np.arange(len(columns))] = -np.broadcast_to(self.mask, self.h0.shape).ravel()[columns] / self.k
+        return out

@@ -37,7 +37,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..errors import SolverError
+from ..errors import GapClosedError, SolverError
 from ..fluid.base import FlowSolution
 
 from .problem import CoupledProblem, LoadStep, StepOutcome
@@ -86,15 +86,20 @@ class MonolithicSolver:
     type (also chosen by the PETSc option snes_type, which wins)."""
 
     def __init__(self, cv: float, max_it: int, options: dict | None = None, extra_args: list[str] | None = None,
-                 inner: str = "iqnils", reuse: int = 2):
+                 inner: str = "iqnils", reuse: int = 2, jacobian: str = "none"):
         options = dict(options or {})
         cli = parse_petsc_args(extra_args or [])
         self.method = cli.pop("snes_type", None) or options.pop("snes_type", None) or inner
         self.cv, self.max_it = cv, max_it
         self.options = merged_options(self.method, {**options, **cli}, None)  # command line wins
-        self.iqn = IQNILS(cv, max_it, reuse=reuse) if self.method == "iqnils" else None
+        # with a model Jacobian the map is Newton-like: its first step is taken whole
+        self.iqn = (IQNILS(cv, max_it, reuse=reuse, omega0=1.0 if jacobian != "none" else 0.5)
+                    if self.method == "iqnils" else None)
         self._scale: float | None = None
         self._dp_prev: float = 0.0
+        self.jacobian = jacobian
+        self._jac = None
+        self._prev = None  # (d, load step) of the last converged step, for the flux predictor
 
     def pressure_scale(self, problem: CoupledProblem) -> float:
         """s: the largest wall displacement per pascal of uniform air pressure, m/Pa."""
@@ -106,11 +111,36 @@ class MonolithicSolver:
                                   "nothing to couple", reason="rigid wall")
         return self._scale
 
+    @staticmethod
+    def flow_at(problem: CoupledProblem, step: LoadStep, d: np.ndarray, q: np.ndarray) -> FlowSolution:
+        """The flow of the iterate's fluxes; where that flux has no solution on this geometry (an
+        iterate whose flux is too large for a narrowed throat: the march and its fallback fail),
+        the flux of the imposed drop instead (one nested solve), so that the iteration goes on."""
+        try:
+            return problem.solve_flow_flux(d, step, q)
+        except GapClosedError:
+            raise
+        except SolverError:
+            problem.counters.flux_fallbacks += 1
+            return problem.solve_flow(d, step)
+
+    def model_jacobian(self, problem, step, d0, flow):
+        if self._jac is None:
+            return None
+        self._jac.update(d0, step, flow)
+        return self._jac
+
     def initial_fluxes(self, problem: CoupledProblem, step: LoadStep, d0: np.ndarray) -> np.ndarray:
         q_prev = problem.q_guess
         dp = abs(step.Pe - step.Ps)
         if q_prev is None or not np.any(q_prev):  # no flux yet: one nested solve starts the fluxes
             q0 = problem.solve_flow(d0, step).q.copy()
+        elif self._jac is not None and self._prev is not None:
+            # the previous fluxes times the Bernoulli-Poiseuille model's flux ratio between the
+            # previous state and this one: the flux follows both the drop and the geometry
+            d_prev, step_prev = self._prev
+            ratio = self._jac.model_flux(d0, step) / self._jac.model_flux(d_prev, step_prev)
+            q0 = q_prev * np.where(np.isfinite(ratio) & (ratio > 0), ratio, np.sqrt(dp / max(self._dp_prev, 1e-12)))
         else:  # the previous step's fluxes, scaled like Bernoulli's q ~ sqrt(dp)
             q0 = q_prev * np.sqrt(dp / max(self._dp_prev or dp, 1e-12))
         self._dp_prev = dp
@@ -118,6 +148,10 @@ class MonolithicSolver:
 
     def solve_step(self, problem: CoupledProblem, step: LoadStep, d0: np.ndarray) -> StepOutcome:
         n = d0.size
+        if self.jacobian != "none" and (self._jac is None or self._jac.problem is not problem):
+            from .model_jacobian import ModelJacobian
+
+            self._jac, self._prev = ModelJacobian(problem, problem.flow.fluid), None
         q0 = self.initial_fluxes(problem, step, d0)
         base = problem.solve_flow_flux(d0, step, q0)  # also the first evaluation of the map
         sens = measure_sensitivity(problem, step, d0, q0, base)
@@ -129,7 +163,7 @@ class MonolithicSolver:
 
         def H(X):
             key = X.tobytes()
-            sol = cache.pop(key, None) or problem.solve_flow_flux(X[:n], step, X[n:] / c)
+            sol = cache.pop(key, None) or self.flow_at(problem, step, X[:n], X[n:] / c)
             problem.counters.G_calls += 1
             flow, dq = corrected_flow(sol, sens, step.Ps)
             flows[key] = flow
@@ -137,18 +171,36 @@ class MonolithicSolver:
                 flows.pop(next(iter(flows)))
             return np.concatenate([rest + problem.wall.response(flow.p), (X[n:] / c + dq) * c])
 
+        jac = self.model_jacobian(problem, step, d0, base)
+
+        def Ht(X):
+            """The preconditioned map X - J^-1 R(X) and max |R|, the quantity of the test."""
+            HX = H(X)
+            R = X - HX
+            if not np.array_equal(X[:n], d0):  # (at d0 the model was built with the base flow)
+                jac.update(X[:n], step, flows[X.tobytes()])
+            d_new = X[:n] - jac.solve(R[:n])
+            # the flux follows the geometry: the corrected flux of this geometry, moved by the
+            # model's flux change for the new one (a frozen flux lags every wall update)
+            q_new = HX[n:] / c + jac.flux_change(X[:n], d_new)
+            return np.concatenate([d_new, q_new * c]), float(np.max(np.abs(R)))
+
         if self.iqn is not None:
-            X, r, ok, k, hist = self.iqn.solve(H, X0)
+            X, r, ok, k, hist = self.iqn.solve(H if jac is None else Ht, X0)
             flow = flows[X.tobytes()]
             problem.q_guess = flow.q
+            self._prev = (X[:n].copy(), step) if ok else None
             reason = f"max |R| < cv after {k} iterations" if ok else f"iteration cap {k} reached"
             return StepOutcome(d=X[:n], flow=flow, converged=ok, reason=reason, iterations=k,
                                residual=hist[-1], history=hist)
 
         def residual(X):
-            r = X - H(X)
-            return r, flows[X.tobytes()]
+            if jac is None:
+                return X - H(X), flows[X.tobytes()]
+            Y, rmax = Ht(X)
+            return X - Y, flows[X.tobytes()], rmax
 
         run = snes_solve(residual, X0, self.method, self.cv, self.max_it, self.options)
         problem.q_guess = run.extra.q
+        self._prev = (run.x[:n].copy(), step) if run.code > 0 else None
         return outcome_of(run, run.x[:n], run.extra, self.cv)

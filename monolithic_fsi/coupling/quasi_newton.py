@@ -20,6 +20,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import GapClosedError, SolverError
+
 
 @dataclass
 class _History:
@@ -34,6 +36,7 @@ class IQNILS:
         self.restart_factor = restart_factor
         self.omega0, self.max_columns, self.filter_rtol = omega0, max_columns, filter_rtol
         self._past: list[_History] = []  # the histories of the previous load steps
+        self.max_backtracks, self.backtracks = 4, 0
 
     def _step(self, current: _History, r: np.ndarray) -> np.ndarray | None:
         """W c with c = argmin ||V c + r|| over the kept columns, or None without columns."""
@@ -41,7 +44,8 @@ class IQNILS:
         W = current.W + [w for h in reversed(self._past) for w in h.W]
         if not V:
             return None
-        V, W = np.array(V[: self.max_columns]).T, np.array(W[: self.max_columns]).T
+        keep_n = min(self.max_columns, r.size)  # no more columns than unknowns (newest first)
+        V, W = np.array(V[:keep_n]).T, np.array(W[:keep_n]).T
         # drop columns that are (nearly) combinations of newer ones: QR, keep |R_ii| large
         Q, R = np.linalg.qr(V)
         d = np.abs(np.diag(R))
@@ -55,17 +59,19 @@ class IQNILS:
         return W @ c
 
     def solve(self, H, x0: np.ndarray):
-        """Iterate from x0. ``H(x)`` returns the map's value. Returns (x, r, converged, k, history)
-        with x the last evaluated iterate and r its residual."""
+        """Iterate from x0. ``H(x)`` returns the map's value, or (value, max |R|) when the
+        convergence test is on another residual than H(x) - x (a preconditioned map). Returns
+        (x, r, converged, k, history) with x the last evaluated iterate and r = H(x) - x."""
         current = _History()
         x = x0.copy()
         history: list[float] = []
         x_prev_t = r_prev = None
         best = (np.inf, x, None)  # (max |r|, iterate, residual)
         for k in range(self.max_it + 1):
-            xt = H(x)
+            x, xt = self._evaluate(H, x, best[1] if best[2] is not None else None)
+            xt, rmax = xt if isinstance(xt, tuple) else (xt, None)
             r = xt - x
-            history.append(float(np.max(np.abs(r))) if r.size else 0.0)
+            history.append(rmax if rmax is not None else float(np.max(np.abs(r))) if r.size else 0.0)
             if history[-1] < self.cv:
                 self._keep(current)
                 return x, r, True, k, history
@@ -86,6 +92,22 @@ class IQNILS:
             x_prev_t, r_prev, x = xt, r, x_new
         self._keep(current)
         return x, r, False, self.max_it, history
+
+    def _evaluate(self, H, x: np.ndarray, x_best: np.ndarray | None):
+        """(x, H(x)), x moved back towards the best iterate while the evaluation fails: a step can
+        land on a geometry where the flow has no solution (the march and its fallback fail) even
+        though the coupled solution is near; the first evaluation's failure is the caller's."""
+        for attempt in range(self.max_backtracks + 1):
+            try:
+                return x, H(x)
+            except GapClosedError:
+                raise
+            except SolverError:
+                if x_best is None or attempt == self.max_backtracks:
+                    raise
+                self.backtracks += 1
+                x = x_best + 0.5 * (x - x_best)
+        raise AssertionError("unreachable")
 
     def _keep(self, current: _History) -> None:
         if self.reuse > 0 and current.V:

@@ -105,14 +105,17 @@ class SNESRun:
     history: list[float]
     r: np.ndarray  # our own residual at x
     extra: object  # what the residual function attached to its last evaluation at x
+    rmax: float  # max |R| at x, the quantity of the convergence test
 
 
 def snes_solve(residual_fn, x0: np.ndarray, method: str, cv: float, max_it: int,
                options: dict[str, str]) -> SNESRun:
     """Solve residual_fn(x) = 0 with SNES ``method``; stop when max |residual| < cv.
 
-    ``residual_fn(x)`` returns (r, extra). Exceptions raised inside it (a closed gap, a flow
-    solver failure) come out of this function unchanged.
+    ``residual_fn(x)`` returns (r, extra), or (r, extra, rmax) when the convergence test is on
+    another residual than r (a preconditioned residual r = J^-1 R, tested on max |R| = rmax).
+    Exceptions raised inside it (a closed gap, a flow solver failure) come out of this function
+    unchanged.
     """
     PETSc = petsc()
     evaluated: dict[bytes, tuple[np.ndarray, object]] = {}  # our own residuals, keyed by the iterate
@@ -120,14 +123,15 @@ def snes_solve(residual_fn, x0: np.ndarray, method: str, cv: float, max_it: int,
 
     def function(snes, X, F):
         x = X.getArray(readonly=True).copy()
-        r, extra = residual_fn(x)
+        r, extra, *true_norm = residual_fn(x)
         if len(evaluated) > 16:
             evaluated.clear()
-        evaluated[x.tobytes()] = (r, extra)
+        evaluated[x.tobytes()] = (r, extra, true_norm[0] if true_norm else float(np.max(np.abs(r))))
         F.setArray(r)
 
     def converged(snes, it, norms):
-        rmax = snes.getFunction()[0].norm(PETSc.NormType.INFINITY)
+        at = evaluated.get(snes.getSolution().getArray(readonly=True).tobytes())
+        rmax = at[2] if at is not None else snes.getFunction()[0].norm(PETSc.NormType.INFINITY)
         if not np.isfinite(rmax):
             return PETSc.SNES.ConvergedReason.DIVERGED_FUNCTION_NANORINF
         if len(history) <= it:
@@ -163,12 +167,17 @@ def snes_solve(residual_fn, x0: np.ndarray, method: str, cv: float, max_it: int,
         snes.destroy()
     x = X.getArray().copy()
     # check the exit against our own residual (evaluate it if PETSc never did at this x)
-    r, extra = evaluated[x.tobytes()] if x.tobytes() in evaluated else residual_fn(x)
-    return SNESRun(x=x, code=code, iterations=iterations, history=history, r=r, extra=extra)
+    r, extra, rmax = evaluated[x.tobytes()] if x.tobytes() in evaluated else _with_norm(residual_fn(x))
+    return SNESRun(x=x, code=code, iterations=iterations, history=history, r=r, extra=extra, rmax=rmax)
+
+
+def _with_norm(result: tuple) -> tuple:
+    r, extra, *true_norm = result
+    return r, extra, true_norm[0] if true_norm else float(np.max(np.abs(r)))
 
 
 def outcome_of(run: SNESRun, d: np.ndarray, flow, cv: float) -> StepOutcome:
-    rmax = float(np.max(np.abs(run.r)))
+    rmax = run.rmax
     ok = run.code > 0 and rmax < cv
     reason = reason_name(run.code)
     if run.code > 0 and not ok:
@@ -189,13 +198,25 @@ class SNESFixedPoint:
     """SNES on R(d) = d - G(d); ``solve_step`` solves one load step from ``d0``."""
 
     def __init__(self, method: str, cv: float, max_it: int, options: dict[str, str] | None = None,
-                 extra_args: list[str] | None = None):
+                 extra_args: list[str] | None = None, jacobian: str = "none"):
         self.method, self.cv, self.max_it = method, cv, max_it
         self.options = merged_options(method, options, extra_args)
+        self.pre = None
+        if jacobian != "none":
+            from .model_jacobian import StepPreconditioner
+
+            self.pre = StepPreconditioner()
 
     def solve_step(self, problem, step, d0: np.ndarray) -> StepOutcome:
+        if self.pre is not None:
+            self.pre.start(problem, step)
+
         def residual(d):
-            return problem.residual(d, step), problem.last_flow
+            R = problem.residual(d, step)
+            if self.pre is None:
+                return R, problem.last_flow
+            # nonlinear left preconditioning: SNES sees J^-1 R, the test is on max |R|
+            return self.pre.apply(d, R, problem.last_flow), problem.last_flow, float(np.max(np.abs(R)))
 
         run = snes_solve(residual, d0, self.method, self.cv, self.max_it, self.options)
         return outcome_of(run, run.x, run.extra, self.cv)
