@@ -21,7 +21,8 @@ from .io import atomic_write_csv, atomic_write_text
 
 JACOBIANS = ("bernoulli",)
 DEFAULT_METHODS = ("segregated,aitken,nrichardson,anderson,ngmres,qn,newtonls,iqnils,monolithic,"
-                   "iqnils+bernoulli,anderson+bernoulli,monolithic+bernoulli")
+                   "monolithic:anderson,iqnils+bernoulli,anderson+bernoulli,monolithic+bernoulli,"
+                   "monolithic:anderson+bernoulli")
 
 
 @dataclass
@@ -67,25 +68,33 @@ def run_method(template: CoupledProblem, slices, steps: list[LoadStep], settings
 
 def compare_methods(scene, methods: list[str], *, ref_method: str = "anderson", ref_factor: float = 1e3,
                     petsc_args=(), progress=lambda m: None) -> tuple[MethodRun, list[MethodRun]]:
+    base = settings_of(scene, petsc_args)
+    settings = [settings_for(base, m) for m in methods]  # a bad spec fails before any solve
     template, slices = build_coupled(scene)
     steps = [LoadStep(Pe, scene.outlet_pressure(Pe), scene.loading.P_ext) for Pe in scene.ramp()]
-    base = settings_of(scene, petsc_args)
     ref_settings = replace(base, method=ref_method, cv=base.cv / ref_factor, max_iterations=max(base.max_iterations, 200))
     ref = run_method(template, slices, steps, ref_settings, f"reference ({ref_method}, cv/{ref_factor:g})",
                      scene.geometry.x_c16, progress)
     if ref.steps is None:
         raise SolverError(f"compare: the reference solve failed: {ref.error}", reason="reference failed")
-    runs = [run_method(template, slices, steps, settings_for(base, m), m, scene.geometry.x_c16, progress)
-            for m in methods]
+    runs = [run_method(template, slices, steps, st, m, scene.geometry.x_c16, progress)
+            for m, st in zip(methods, settings)]
     return ref, runs
 
 
 def settings_for(base: MethodSettings, spec: str) -> MethodSettings:
-    """The settings of a method spec: a method name, or "METHOD+JACOBIAN" (e.g. monolithic+bernoulli)
-    for the method preconditioned by that model Jacobian."""
-    from .coupling.driver import METHODS
+    """The settings of a method spec: METHOD, METHOD+JACOBIAN for the method preconditioned by that
+    model Jacobian (e.g. iqnils+bernoulli), and monolithic:INNER for the monolithic system solved by
+    INNER (iqnils or a SNES type; e.g. monolithic:anderson+bernoulli)."""
+    from .coupling.driver import METHODS, PETSC_METHODS
 
-    method, _, jacobian = spec.partition("+")
+    name, _, jacobian = spec.partition("+")
+    method, _, inner = name.partition(":")
+    if inner and method != "monolithic":
+        raise InputError(f"compare --methods: {spec!r}: only monolithic takes an inner solver (monolithic:INNER)")
+    if inner and inner not in ("iqnils",) + PETSC_METHODS:
+        raise InputError(f"compare --methods: {spec!r}: inner solver {inner!r} unknown; allowed: iqnils, "
+                         f"{', '.join(PETSC_METHODS)}")
     if method not in METHODS:
         raise InputError(f"compare --methods: {method!r} is not a coupling method; allowed: {', '.join(METHODS)}")
     if jacobian and jacobian not in JACOBIANS:
@@ -93,7 +102,7 @@ def settings_for(base: MethodSettings, spec: str) -> MethodSettings:
                          f"{', '.join(JACOBIANS)}")
     if jacobian and method in ("segregated", "aitken"):
         raise InputError(f"compare --methods: {spec!r}: the {method} scheme takes no model Jacobian")
-    return replace(base, method=method, jacobian=jacobian or base.jacobian)
+    return replace(base, method=method, jacobian=jacobian or base.jacobian, inner=inner or base.inner)
 
 
 def compare_slices(scene, counts: list[int], progress=lambda m: None) -> list[MethodRun]:

@@ -176,8 +176,10 @@ class Coupling:
                        lo=0, hi=50)
     inner: str = param("iqnils", "monolithic: solver of the flux-augmented system, iqnils or a SNES type",
                        choices=("iqnils", "nrichardson", "anderson", "ngmres", "qn", "newtonls", "newtontr"))
-    jacobian: str = param("none", "approximate Jacobian of the coupled residual used as a preconditioner: none, or "
-                          "bernoulli (the flow sensitivity of the Bernoulli-Poiseuille model, docs/coupling.md)",
+    jacobian: str = param("none", "model Jacobian of the coupled residual, a preconditioner of every method but "
+                          "segregated and aitken: none, or bernoulli (the flow sensitivity of a quasi-1D Bernoulli-"
+                          "Poiseuille flow whose pressure recovery is calibrated on the real flow; fewer marches on "
+                          "the replica, worse near a critical coupling: docs/coupling.md)",
                           choices=("none", "bernoulli"))
     max_cuts: int = param(3, "halvings of a load step that fails (not converged or the gap closes) before "
                           "the run stops with an error; the segregated scheme accepts its it iterations as "

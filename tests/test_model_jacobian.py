@@ -75,20 +75,39 @@ def test_gap_compliance_of_local_springs_is_their_flexibility():
 
 def test_model_newton_converges_quadratically_when_the_model_is_the_flow():
     # Bernoulli-Poiseuille flow in a converging channel (minimum gap at the outlet: no jet), on
-    # springs: the model is then the flow, its Jacobian exact, and the preconditioned Picard
-    # iteration d <- d - J^-1 R(d) (SNES nrichardson) is Newton's method
-    from test_coupling_spring import H0, L, OIL, P_EXT, P_IN, P_OUT, exact_flux, h_rest
+    # springs: the model is then the flow and its Jacobian exact, so Newton's method with it,
+    # d <- d - J(d)^-1 R(d), converges quadratically, and the chord method that the coupling
+    # uses (J of the step's first state, here the rest state, far from the solution: the wall
+    # deflects by 0.5-1.3 mm over a 1 mm gap) converges linearly to the same equilibrium
+    from test_coupling_spring import L, OIL, P_EXT, P_IN, P_OUT, exact_flux, h_rest
+
+    from monolithic_fsi.coupling.model_jacobian import StepPreconditioner
 
     k = 1.5e4
     x = np.linspace(0.0, L, 401)
-    pb = CoupledProblem(Bernoulli(OIL, viscous=True, nx=401), SpringWall(x, h_rest(x)[None, :], k), x,
-                        h_floor=1e-7)
-    settings = MethodSettings(method="nrichardson", jacobian="bernoulli", cv=1e-13, max_iterations=30)
-    rec = solve_ramp(pb, [LoadStep(P_IN, P_OUT, P_EXT)], settings)[0]
-    assert rec.outcome.converged
-    assert pb.last_flow.q[0] == pytest.approx(exact_flux(k), rel=1e-4)
-    r = np.array(rec.outcome.history)
-    r = r[r > 1e-12]  # above the round-off of the finite-difference Jacobian
-    orders = np.log(r[2:] / r[1:-1]) / np.log(r[1:-1] / r[:-2])
+    step = LoadStep(P_IN, P_OUT, P_EXT)
+
+    def problem():
+        return CoupledProblem(Bernoulli(OIL, viscous=True, nx=401), SpringWall(x, h_rest(x)[None, :], k), x,
+                              h_floor=1e-7)
+
+    pb = problem()
+    pre = StepPreconditioner(every_evaluation=True)
+    pre.start(pb, step)
+    d, r = pb.rest(P_EXT), []
+    for _ in range(12):
+        R = pb.residual(d, step)
+        r.append(np.max(np.abs(R)))
+        if r[-1] < 1e-13:
+            break
+        d = d - pre.apply(d, R, pb.last_flow)
+    r = np.array(r)
+    assert r[-1] < 1e-13 and pb.last_flow.q[0] == pytest.approx(exact_flux(k), rel=1e-4)
+    big = r[r > 1e-11]  # above the round-off of the finite-difference Jacobian
+    orders = np.log(big[2:] / big[1:-1]) / np.log(big[1:-1] / big[:-2])
     assert orders[-1] > 1.8, r
-    assert H0 > 0  # (the rest state of the test problem is open)
+
+    pb = problem()
+    settings = MethodSettings(method="nrichardson", jacobian="bernoulli", cv=1e-13, max_iterations=30)
+    rec = solve_ramp(pb, [step], settings)[0]
+    assert rec.outcome.converged and pb.last_flow.q[0] == pytest.approx(exact_flux(k), rel=1e-4)

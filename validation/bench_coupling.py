@@ -12,18 +12,16 @@ import argparse
 import sys
 import time
 
-from monolithic_fsi.compare import COLUMNS, compare_methods, markdown, table_rows
+from monolithic_fsi.compare import COLUMNS, DEFAULT_METHODS, compare_methods, markdown, table_rows
 from monolithic_fsi.progress import Progress
 from monolithic_fsi.scene import load_scene
-
-METHODS = ["segregated", "aitken", "nrichardson", "anderson", "ngmres", "qn", "newtonls", "monolithic"]
-
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("scene", nargs="?", default=None)
     ap.add_argument("--set", dest="overrides", action="append", default=[])
-    ap.add_argument("--methods", default=",".join(METHODS))
+    ap.add_argument("--methods", default=DEFAULT_METHODS,
+                    help="METHOD, METHOD+bernoulli, monolithic:INNER[+bernoulli], comma-separated")
     args = ap.parse_args(argv)
     scene = load_scene(args.scene, args.overrides)
     t0 = time.perf_counter()

@@ -103,6 +103,26 @@ def model_sensitivity(x: np.ndarray, h: np.ndarray, step: LoadStep, fluid: Fluid
     return ((p[1:] - p[0]) / (-dh)[:, None]).T, (q[1:] - q[0]) / (-dh)
 
 
+def spectral_radius(A: np.ndarray, iterations: int = 40, seed: int = 0) -> float:
+    """|largest eigenvalue| of a square matrix by the power method: the mean growth of ||A^k v||
+    over the second half of the iterations (after the transient of the start vector), which holds
+    for a complex pair too; 0 for a nilpotent or empty A."""
+    if A.size == 0:
+        return 0.0
+    v = np.random.default_rng(seed).normal(size=A.shape[0])
+    v /= np.linalg.norm(v)
+    log_growth = 0.0
+    for k in range(iterations):
+        v = A @ v
+        nv = np.linalg.norm(v)
+        if nv == 0.0:
+            return 0.0
+        if k >= iterations // 2:
+            log_growth += np.log(nv)
+        v /= nv
+    return float(np.exp(log_growth / (iterations - iterations // 2)))
+
+
 class ModelJacobian:
     """J^-1 of R(d) = d - G(d) with the flow sensitivity of the Bernoulli-Poiseuille model."""
 
@@ -115,6 +135,8 @@ class ModelJacobian:
         self.updates = 0
         self.kappa = np.zeros(self.shape[0])  # pressure recovery per slice (0: the free jet)
         self.max_gap_change = 0.3  # largest relative gap change of one model step
+        self.rho_max = 0.8  # largest spectral radius of the model's loop gain M B
+        self.gain_scale, self.loop_gain = 1.0, 0.0
         self.limited = 0  # steps that the limit shortened
 
     def _gap_compliance(self, P_ext: float):
@@ -141,8 +163,17 @@ class ModelJacobian:
                 Sk, gk = model_sensitivity(self.problem.x, h[k], step, self.fluid, self.kappa[k], row_x[rk])
                 B[np.ix_(ck, rk)] = Sk[col_x[ck]]
                 Bq[k, rk] = gk
-        self._B, self._Bq, self._rows = B, Bq, rows
-        self._factor = la.lu_factor(np.eye(rows.size) - M @ B)
+        self._rows = rows
+        loop = M @ B  # the loop gain: gap change per gap change through flow and wall
+        rho = spectral_radius(loop)
+        # The model overestimates the gain near the critical coupling (on a soft local-spring
+        # window its rho is 1.28 where the real map's is 0.86): a model that believes the
+        # coupling unstable turns the Newton step around. Its gain is capped at rho_max.
+        self.gain_scale = min(1.0, self.rho_max / rho) if rho > 0 else 1.0
+        self.loop_gain = rho
+        self._B = B * self.gain_scale
+        self._Bq = Bq * self.gain_scale
+        self._factor = la.lu_factor(np.eye(rows.size) - loop * self.gain_scale)
         self._d = d.copy()
         self.updates += 1
 
@@ -184,12 +215,15 @@ class ModelJacobian:
 
 
 class StepPreconditioner:
-    """J^-1 applied to the nested residual R(d) = d - G(d) of one problem, the model rebuilt at
-    every evaluation, where the flow that calibrates it is known (Newton's method with the model's
-    Jacobian: 325 marches on the default scene with SNES nrichardson), or with ``every_evaluation``
-    off at the first evaluation of each load step only (the chord method: 345 marches)."""
+    """J^-1 applied to the nested residual R(d) = d - G(d) of one problem. The model is built at
+    the first evaluation of each load step, where the flow that calibrates it is known, and kept
+    for the step (the chord method: the preconditioned map stays smooth, which the secant
+    methods on top of it need); with ``every_evaluation`` it is rebuilt at every evaluation
+    (Newton's method with the model's Jacobian). Measured on the default scene: 314 marches for
+    iqnils either way; on a near-critical spring window the per-evaluation model made the
+    secant methods stall at 1e-5 m where the chord converged (docs/coupling.md)."""
 
-    def __init__(self, every_evaluation: bool = True):
+    def __init__(self, every_evaluation: bool = False):
         self.jac: ModelJacobian | None = None
         self._step: LoadStep | None = None
         self._fresh = False

@@ -177,8 +177,6 @@ class MonolithicSolver:
             """The preconditioned map X - J^-1 R(X) and max |R|, the quantity of the test."""
             HX = H(X)
             R = X - HX
-            if not np.array_equal(X[:n], d0):  # (at d0 the model was built with the base flow)
-                jac.update(X[:n], step, flows[X.tobytes()])
             d_new = X[:n] - jac.solve(R[:n])
             # the flux follows the geometry: the corrected flux of this geometry, moved by the
             # model's flux change for the new one (a frozen flux lags every wall update)
