@@ -41,6 +41,7 @@ from ..errors import GapClosedError, SolverError
 from ..fluid.base import FlowSolution
 
 from .problem import CoupledProblem, LoadStep, StepOutcome
+from .model_jacobian import recovery_flow
 from .quasi_newton import IQNILS
 from .snes import merged_options, outcome_of, parse_petsc_args, snes_solve
 
@@ -79,6 +80,12 @@ def corrected_flow(sol: FlowSolution, sens: FluxSensitivity, Ps: float) -> tuple
     """(the flow with the first-order flux correction that meets Ps, the correction dq)."""
     dq = (Ps - sol.p[:, -1]) / sens.outlet
     return replace(sol, p=sol.p + sens.S * dq[:, None], q=sol.q + dq), dq
+
+
+# Pressure recovery downstream of the throat assumed for the very first flux estimate of a ramp,
+# before any flow is known: RNSP's calibrated recovery on the replica is 0.17-0.36 (measured over
+# P_ext = 100-700 Pa, Pe = 114-800 Pa; docs/coupling.md).
+FIRST_RECOVERY = 0.3
 
 
 class MonolithicSolver:
@@ -133,8 +140,14 @@ class MonolithicSolver:
     def initial_fluxes(self, problem: CoupledProblem, step: LoadStep, d0: np.ndarray) -> np.ndarray:
         q_prev = problem.q_guess
         dp = abs(step.Pe - step.Ps)
-        if q_prev is None or not np.any(q_prev):  # no flux yet: one nested solve starts the fluxes
-            q0 = problem.solve_flow(d0, step).q.copy()
+        if q_prev is None or not np.any(q_prev):
+            # no flux yet: the quasi-1D estimate (no march; a nested solve costs 3 marches a slice
+            # and saved no iteration: 200 against 190 marches on the default scene)
+            h, x = problem.admissible_gap(d0), problem.x
+            if step.Pe > step.Ps:
+                q0 = recovery_flow(x, h, step.Pe, step.Ps, FIRST_RECOVERY, problem.flow.fluid)[1]
+            else:  # towards the inlet: the mirrored channel
+                q0 = -recovery_flow(-x[::-1], h[:, ::-1], step.Ps, step.Pe, FIRST_RECOVERY, problem.flow.fluid)[1]
         elif self._jac is not None and self._prev is not None:
             # the previous fluxes times the Bernoulli-Poiseuille model's flux ratio between the
             # previous state and this one: the flux follows both the drop and the geometry
@@ -146,12 +159,24 @@ class MonolithicSolver:
         self._dp_prev = dp
         return q0
 
+    def no_flow_step(self, problem: CoupledProblem, step: LoadStep, d0: np.ndarray) -> StepOutcome:
+        """No imposed drop: no flux, the air pressure is Pe everywhere, and the coupled state is the
+        wall's linear response to it, whatever the geometry (one evaluation, no march)."""
+        d = problem.G(d0, step)  # the flow model's own no-flow solution (no march)
+        self._dp_prev, self._prev = 0.0, None
+        problem.q_guess = np.zeros_like(problem.last_flow.q)
+        return StepOutcome(d=d, flow=problem.last_flow, converged=True,
+                           reason="no pressure drop: no flow, the wall's response to a uniform pressure",
+                           iterations=0, residual=0.0, history=[0.0])
+
     def solve_step(self, problem: CoupledProblem, step: LoadStep, d0: np.ndarray) -> StepOutcome:
         n = d0.size
         if self.jacobian != "none" and (self._jac is None or self._jac.problem is not problem):
             from .model_jacobian import ModelJacobian
 
             self._jac, self._prev = ModelJacobian(problem, problem.flow.fluid), None
+        if step.Pe == step.Ps:
+            return self.no_flow_step(problem, step, d0)
         q0 = self.initial_fluxes(problem, step, d0)
         base = problem.solve_flow_flux(d0, step, q0)  # also the first evaluation of the map
         sens = measure_sensitivity(problem, step, d0, q0, base)
