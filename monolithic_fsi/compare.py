@@ -20,7 +20,7 @@ from .errors import InputError, SolverError
 from .io import atomic_write_csv, atomic_write_text
 
 JACOBIANS = ("bernoulli",)
-DEFAULT_METHODS = ("segregated,aitken,nrichardson,anderson,ngmres,qn,newtonls,iqnils,monolithic,"
+DEFAULT_METHODS = ("segregated,aitken,nrichardson,anderson,ngmres,qn,newtonls,newtontr,iqnils,monolithic,"
                    "monolithic:anderson,iqnils+bernoulli,anderson+bernoulli,monolithic+bernoulli,"
                    "monolithic:anderson+bernoulli")
 

@@ -48,33 +48,11 @@ def make_step_solver(settings: MethodSettings) -> Callable[[CoupledProblem, Load
                                                   relaxation=min(settings.relaxation, 0.5), aitken=True,
                                                   criterion="residual")
     if m == "iqnils":
-        from .quasi_newton import IQNILS
-
         from .model_jacobian import StepPreconditioner
+        from .quasi_newton import NestedIQNILS
 
-        with_model = settings.jacobian != "none"
-        qn = IQNILS(settings.cv, settings.max_iterations, reuse=settings.reuse, omega0=1.0 if with_model else 0.5)
-        pre = StepPreconditioner() if with_model else None
-
-        def iqnils_step(pb, st, d0):
-            flows = {}
-            if pre is not None:
-                pre.start(pb, st)
-
-            def H(d):
-                g = pb.G(d, st)
-                flows[d.tobytes()] = pb.last_flow
-                if pre is None:
-                    return g
-                R = d - g  # the model-Newton map d - J^-1 R, tested on max |R|
-                return d - pre.apply(d, R, pb.last_flow), float(np.max(np.abs(R)))
-
-            d, r, ok, k, hist = qn.solve(H, d0)
-            reason = f"max |R| < cv after {k} iterations" if ok else f"iteration cap {k} reached"
-            return StepOutcome(d=d, flow=flows[d.tobytes()], converged=ok, reason=reason, iterations=k,
-                               residual=hist[-1], history=hist)
-
-        return iqnils_step
+        pre = StepPreconditioner() if settings.jacobian != "none" else None
+        return NestedIQNILS(settings.cv, settings.max_iterations, settings.reuse, pre).solve_step
     if m in PETSC_METHODS:
         from .snes import SNESFixedPoint
 

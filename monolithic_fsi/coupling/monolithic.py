@@ -88,6 +88,15 @@ def corrected_flow(sol: FlowSolution, sens: FluxSensitivity, Ps: float) -> tuple
 FIRST_RECOVERY = 0.3
 
 
+# Iterations the monolithic system gets per load step before the step is solved nested instead:
+# it converges in 2-5 on the replica (docs/coupling.md); 15 more cost as much as a nested solve.
+MONOLITHIC_BUDGET = 15
+
+
+class _Breakdown(Exception):
+    """The monolithic system cannot go on (no flow for an iterate's fluxes)."""
+
+
 class MonolithicSolver:
     """``inner``: "iqnils" (our quasi-Newton with reuse across load steps, the default) or any SNES
     type (also chosen by the PETSc option snes_type, which wins)."""
@@ -100,8 +109,10 @@ class MonolithicSolver:
         self.cv, self.max_it = cv, max_it
         self.options = merged_options(self.method, {**options, **cli}, None)  # command line wins
         # with a model Jacobian the map is Newton-like: its first step is taken whole
-        self.iqn = (IQNILS(cv, max_it, reuse=reuse, omega0=1.0 if jacobian != "none" else 0.5)
+        self.budget = min(max_it, MONOLITHIC_BUDGET)
+        self.iqn = (IQNILS(cv, self.budget, reuse=reuse, omega0=1.0 if jacobian != "none" else 0.5)
                     if self.method == "iqnils" else None)
+        self._nested_solver = None
         self._scale: float | None = None
         self._dp_prev: float = 0.0
         self.jacobian = jacobian
@@ -120,16 +131,15 @@ class MonolithicSolver:
 
     @staticmethod
     def flow_at(problem: CoupledProblem, step: LoadStep, d: np.ndarray, q: np.ndarray) -> FlowSolution:
-        """The flow of the iterate's fluxes; where that flux has no solution on this geometry (an
-        iterate whose flux is too large for a narrowed throat: the march and its fallback fail),
-        the flux of the imposed drop instead (one nested solve), so that the iteration goes on."""
+        """The flow of the iterate's fluxes. Where that flux has no solution on this geometry (an
+        iterate whose flux is too large for a narrowed throat: the march and its fallback fail)
+        the monolithic system has broken down: the step goes to the nested solve."""
         try:
             return problem.solve_flow_flux(d, step, q)
         except GapClosedError:
             raise
-        except SolverError:
-            problem.counters.flux_fallbacks += 1
-            return problem.solve_flow(d, step)
+        except SolverError as exc:
+            raise _Breakdown(f"no flow for the iterate's fluxes ({exc})") from exc
 
     def model_jacobian(self, problem, step, d0, flow):
         if self._jac is None:
@@ -170,13 +180,44 @@ class MonolithicSolver:
                            iterations=0, residual=0.0, history=[0.0])
 
     def solve_step(self, problem: CoupledProblem, step: LoadStep, d0: np.ndarray) -> StepOutcome:
-        n = d0.size
+        """One load step: the monolithic system within ``budget`` iterations, else the nested
+        IQN-ILS solve of the step (counted in problem.counters.monolithic_fallbacks)."""
         if self.jacobian != "none" and (self._jac is None or self._jac.problem is not problem):
             from .model_jacobian import ModelJacobian
 
             self._jac, self._prev = ModelJacobian(problem, problem.flow.fluid), None
         if step.Pe == step.Ps:
             return self.no_flow_step(problem, step, d0)
+        try:
+            outcome = self.monolithic_step(problem, step, d0)
+            if outcome.converged:
+                return outcome
+            why = outcome.reason
+        except _Breakdown as exc:
+            outcome, why = None, str(exc)
+        # The nested solve from the step's start: slower per iteration, but its flux always meets
+        # the drop (on the soft replica, E = 0.5 MPa, the monolithic system breaks down at the
+        # first flowing step where nested IQN-ILS converges; docs/coupling.md)
+        problem.counters.monolithic_fallbacks += 1
+        self._prev = None
+        problem.q_guess = None
+        nested = self._nested().solve_step(problem, step, d0)
+        spent = outcome.iterations if outcome is not None else 0
+        return replace(nested, iterations=nested.iterations + spent,
+                               reason=f"monolithic: {why}; nested iqnils: {nested.reason}",
+                               history=(outcome.history if outcome is not None else []) + nested.history)
+
+    def _nested(self):
+        if self._nested_solver is None:
+            from .model_jacobian import StepPreconditioner
+            from .quasi_newton import NestedIQNILS
+
+            pre = StepPreconditioner() if self.jacobian != "none" else None
+            self._nested_solver = NestedIQNILS(self.cv, self.max_it, reuse=1, preconditioner=pre)
+        return self._nested_solver
+
+    def monolithic_step(self, problem: CoupledProblem, step: LoadStep, d0: np.ndarray) -> StepOutcome:
+        n = d0.size
         q0 = self.initial_fluxes(problem, step, d0)
         base = problem.solve_flow_flux(d0, step, q0)  # also the first evaluation of the map
         sens = measure_sensitivity(problem, step, d0, q0, base)
@@ -223,7 +264,7 @@ class MonolithicSolver:
             Y, rmax = Ht(X)
             return X - Y, flows[X.tobytes()], rmax
 
-        run = snes_solve(residual, X0, self.method, self.cv, self.max_it, self.options)
+        run = snes_solve(residual, X0, self.method, self.cv, self.budget, self.options)
         problem.q_guess = run.extra.q
         self._prev = (run.x[:n].copy(), step) if run.code > 0 else None
         return outcome_of(run, run.x[:n], run.extra, self.cv)

@@ -22,7 +22,7 @@ class LoadStep:
 class Counters:
     G_calls: int = 0  # evaluations of the fixed-point map
     fluid_marches: int = 0  # single-slice flow solves, as reported by the flow model
-    flux_fallbacks: int = 0  # monolithic: iterates whose flux had no flow, solved at the drop instead
+    monolithic_fallbacks: int = 0  # monolithic: load steps solved by the nested method instead
 
     def snapshot(self) -> tuple[int, int]:
         return self.G_calls, self.fluid_marches

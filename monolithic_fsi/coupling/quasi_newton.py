@@ -114,3 +114,33 @@ class IQNILS:
             self._past.append(current)
             self._past = self._past[-self.reuse:]
 
+
+
+class NestedIQNILS:
+    """One load step of the nested problem d = G(d) (a flux root find per slice in every G) by
+    IQN-ILS, optionally on the model-preconditioned map d - J^-1 R(d) (``preconditioner``: a
+    model_jacobian.StepPreconditioner), tested on max |R| in both cases."""
+
+    def __init__(self, cv: float, max_it: int, reuse: int = 1, preconditioner=None):
+        self.pre = preconditioner
+        self.qn = IQNILS(cv, max_it, reuse=reuse, omega0=1.0 if preconditioner is not None else 0.5)
+
+    def solve_step(self, problem, step, d0: np.ndarray):
+        from .problem import StepOutcome
+
+        flows = {}
+        if self.pre is not None:
+            self.pre.start(problem, step)
+
+        def H(d):
+            g = problem.G(d, step)
+            flows[d.tobytes()] = problem.last_flow
+            if self.pre is None:
+                return g
+            R = d - g  # the model-Newton map d - J^-1 R, tested on max |R|
+            return d - self.pre.apply(d, R, problem.last_flow), float(np.max(np.abs(R)))
+
+        d, r, ok, k, hist = self.qn.solve(H, d0)
+        reason = f"max |R| < cv after {k} iterations" if ok else f"iteration cap {k} reached"
+        return StepOutcome(d=d, flow=flows[d.tobytes()], converged=ok, reason=reason, iterations=k,
+                           residual=hist[-1], history=hist)
