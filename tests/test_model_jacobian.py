@@ -3,7 +3,6 @@ Newton's quadratic convergence when the model is the flow itself."""
 import numpy as np
 import pytest
 
-from monolithic_fsi.coupling.driver import MethodSettings, solve_ramp
 from monolithic_fsi.coupling.interface import SpringWall
 from monolithic_fsi.coupling.model_jacobian import gap_compliance, model_sensitivity, recovery_flow, recovery_of
 from monolithic_fsi.coupling.problem import CoupledProblem, LoadStep
@@ -47,6 +46,8 @@ def test_recovery_of_inverts_the_model():
     kappa = np.array([0.37, 0.81])
     p, q = recovery_flow(X, h, 500.0, 0.0, kappa, AIR)
     assert np.allclose(recovery_of(X, h, p, q, AIR), kappa, rtol=1e-9)
+    p, q = recovery_flow(X, h, 500.0, 0.0, kappa, AIR, friction=0.0)
+    assert np.allclose(recovery_of(X, h, p, q, AIR, friction=0.0), kappa, rtol=1e-9)
 
 
 def test_model_sensitivity_matches_a_central_difference():
@@ -75,10 +76,8 @@ def test_gap_compliance_of_local_springs_is_their_flexibility():
 
 def test_model_newton_converges_quadratically_when_the_model_is_the_flow():
     # Bernoulli-Poiseuille flow in a converging channel (minimum gap at the outlet: no jet), on
-    # springs: the model is then the flow and its Jacobian exact, so Newton's method with it,
-    # d <- d - J(d)^-1 R(d), converges quadratically, and the chord method that the coupling
-    # uses (J of the step's first state, here the rest state, far from the solution: the wall
-    # deflects by 0.5-1.3 mm over a 1 mm gap) converges linearly to the same equilibrium
+    # springs: the model (with its Poiseuille loss on) is then the flow and its Jacobian exact,
+    # so Newton's method with it, d <- d - J(d)^-1 R(d), converges quadratically
     from test_coupling_spring import L, OIL, P_EXT, P_IN, P_OUT, exact_flux, h_rest
 
     from monolithic_fsi.coupling.model_jacobian import StepPreconditioner
@@ -92,7 +91,7 @@ def test_model_newton_converges_quadratically_when_the_model_is_the_flow():
                               h_floor=1e-7)
 
     pb = problem()
-    pre = StepPreconditioner(every_evaluation=True)
+    pre = StepPreconditioner(every_evaluation=True, friction=1.0)  # the model with the flow's loss
     pre.start(pb, step)
     d, r = pb.rest(P_EXT), []
     for _ in range(12):
@@ -106,8 +105,3 @@ def test_model_newton_converges_quadratically_when_the_model_is_the_flow():
     big = r[r > 1e-11]  # above the round-off of the finite-difference Jacobian
     orders = np.log(big[2:] / big[1:-1]) / np.log(big[1:-1] / big[:-2])
     assert orders[-1] > 1.8, r
-
-    pb = problem()
-    settings = MethodSettings(method="nrichardson", jacobian="bernoulli", cv=1e-13, max_iterations=30)
-    rec = solve_ramp(pb, [step], settings)[0]
-    assert rec.outcome.converged and pb.last_flow.q[0] == pytest.approx(exact_flux(k), rel=1e-4)

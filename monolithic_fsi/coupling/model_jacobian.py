@@ -4,9 +4,10 @@ preconditioner of the coupling methods (coupling.jacobian = "bernoulli").
 The residual is R(d) = d - G(d), G(d) = rest + C p(h(d)), with C the wall's (linear) response to
 the air pressure, h the gap on the flow stations and p the pressure of the imposed drop. Its
 Jacobian J = I - C B P, with B = dp/dh of the flow and P = dh/dd of the wall geometry, is out of
-reach for the real flow model (one march per gap value). Here B is taken from the quasi-1D
-Bernoulli-Poiseuille model (fluid/bernoulli.py: same drop Pe - Ps, same gap, closed form, no
-march), which keeps what drives the coupling: the suction of the constriction grows like
+reach for the real flow model (one march per gap value). Here B is taken from a quasi-1D model
+(``recovery_flow``: Bernoulli up to the narrowest gap, then a partial pressure recovery, same
+drop Pe - Ps, closed form, no march) whose recovery is calibrated on the real flow of the state
+where B is built. It keeps what drives the coupling: the suction of the constriction grows like
 q^2 / h^2 and the flux adjusts to the imposed drop. The rest is exact linear algebra:
 
     M = P C          the gap change per pascal on each loaded station (built once per P_ext by
@@ -14,10 +15,13 @@ q^2 / h^2 and the flux adjusts to the imposed drop. The rest is exact linear alg
     J^-1 r = r + C B (I - M B)^-1 P r        (Woodbury: only a dense system of the size of the
                      gap stations inside the window, a few hundred, is factorized).
 
-Applying J^-1 costs one wall solve and one gap evaluation, no march. B is rebuilt at every
-``update`` (a load step, or an iterate), which costs one Bernoulli solve per gap station. The
-error of the model (RNSP's boundary layers, its pressure recovery downstream of the throat) is
-what the outer method (quasi-Newton, or Newton-Krylov with this as preconditioner) removes.
+Applying J^-1 costs one wall solve and two gap evaluations, no march; building B costs one
+model solve per gap station. Safeguards: the loop gain M B is capped at a spectral radius of
+0.8 (a model that believes the coupling unstable turns the Newton step around), and a step
+changes no gap by more than 30 %. Measured (docs/coupling.md): on the default replica the
+model's leading loop-gain eigenvalues are 0.31 +- 0.26i against the real 0.30 +- 0.29i, and
+every method needs about 2 iterations per load step; on a soft wall (E = 0.5 MPa) or a
+near-critical spring window it helps the first iteration and then slows the methods down.
 """
 from __future__ import annotations
 
@@ -46,15 +50,18 @@ def gap_compliance(wall: Wall, d_ref: np.ndarray, columns: np.ndarray, shape: tu
 
 
 def recovery_flow(x: np.ndarray, h: np.ndarray, Pe: float, Ps: float, kappa: np.ndarray | float,
-                  fluid: Fluid) -> tuple[np.ndarray, np.ndarray]:
+                  fluid: Fluid, friction: np.ndarray | float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """(p, q) of the quasi-1D channel flow with a partial pressure recovery, for gaps h (m, n_rows, nx).
 
-    Upstream of the narrowest station x_s, Bernoulli with the Poiseuille loss:
-        p = Pe - rho q^2 / 2 (1/h^2 - 1/h_in^2) - 12 mu q I(x),   I(x) = int_in^x h^-3;
+    Upstream of the narrowest station x_s, Bernoulli with a Poiseuille loss:
+        p = Pe - rho q^2 / 2 (1/h^2 - 1/h_in^2) - 12 f mu q I(x),   I(x) = int_in^x h^-3;
     downstream, the fraction kappa of the dynamic pressure is recovered as the channel widens:
-        p = p_s + kappa rho q^2 / 2 (1/h_s^2 - 1/h^2) - 12 mu q (I(x) - I(x_s)),
-    kappa = 0 being the free jet of the Bernoulli model and 1 full recovery. q meets p_out = Ps."""
-    rho, mu = fluid.rho, fluid.mu
+        p = p_s + kappa rho q^2 / 2 (1/h_s^2 - 1/h^2) - 12 f mu q (I(x) - I(x_s)),
+    kappa = 0 being the free jet of the Bernoulli model and 1 full recovery; f (``friction``)
+    scales the fully developed Poiseuille loss (1), which the developing boundary layers of a
+    short constriction do not reach. q meets p_out = Ps."""
+    rho = fluid.rho
+    mu = fluid.mu * np.broadcast_to(np.asarray(friction, dtype=float), (h.shape[0],))[:, None]
     rows = np.arange(h.shape[0])
     i_s = np.argmin(h, axis=1)
     inv2 = 1.0 / h**2
@@ -62,10 +69,13 @@ def recovery_flow(x: np.ndarray, h: np.ndarray, Pe: float, Ps: float, kappa: np.
     I[:, 1:] = np.cumsum(0.5 * (h[:, 1:] ** -3 + h[:, :-1] ** -3) * np.diff(x), axis=1)
     kappa = np.broadcast_to(np.asarray(kappa, dtype=float), (h.shape[0],))
     hs2 = inv2[rows, i_s]
-    a = 0.5 * rho * ((hs2 - inv2[:, 0]) - kappa * (hs2 - inv2[:, -1]))
-    b = 12.0 * mu * I[:, -1]
+    jet = 0.5 * rho * (hs2 - inv2[:, 0])  # the inertial loss without recovery
+    # recovery never takes more than 95 % of the jet's loss: a drop always needs a flux
+    a = np.maximum(jet - 0.5 * rho * kappa * (hs2 - inv2[:, -1]), 0.05 * np.abs(jet))
+    b = 12.0 * mu[:, 0] * I[:, -1]
     dp = Pe - Ps
-    q = 2.0 * dp / (b + np.sqrt(np.maximum(b * b + 4.0 * a * dp, 0.0)))
+    denominator = b + np.sqrt(b * b + 4.0 * a * dp)
+    q = np.divide(2.0 * dp, denominator, out=np.zeros_like(denominator), where=denominator > 0)
     q = q[:, None]
     upstream = Pe - 0.5 * rho * q**2 * (inv2 - inv2[:, :1]) - 12.0 * mu * q * I
     p_s = np.take_along_axis(upstream, i_s[:, None], axis=1)
@@ -75,10 +85,13 @@ def recovery_flow(x: np.ndarray, h: np.ndarray, Pe: float, Ps: float, kappa: np.
     return np.where(after, downstream, upstream), q[:, 0]
 
 
-def recovery_of(x: np.ndarray, h: np.ndarray, p: np.ndarray, q: np.ndarray, fluid: Fluid) -> np.ndarray:
-    """kappa of each slice (n_slices,) such that the recovery model has the pressure rise of the
-    given flow (p, q on gaps h) from the narrowest station to the outlet; clipped to [0, 1]."""
-    rho, mu = fluid.rho, fluid.mu
+def recovery_of(x: np.ndarray, h: np.ndarray, p: np.ndarray, q: np.ndarray, fluid: Fluid,
+                friction: np.ndarray | float = 1.0) -> np.ndarray:
+    """kappa of each slice (n_slices,) such that the recovery model (with the loss factor
+    ``friction``) has the pressure rise of the given flow (p, q on gaps h) from the narrowest
+    station to the outlet; clipped to [0, 1]."""
+    rho = fluid.rho
+    mu = fluid.mu * np.broadcast_to(np.asarray(friction, dtype=float), (h.shape[0],))
     rows = np.arange(h.shape[0])
     i_s = np.argmin(h, axis=1)
     I = np.zeros_like(h)
@@ -91,7 +104,8 @@ def recovery_of(x: np.ndarray, h: np.ndarray, p: np.ndarray, q: np.ndarray, flui
 
 
 def model_sensitivity(x: np.ndarray, h: np.ndarray, step: LoadStep, fluid: Fluid, kappa: float,
-                      stations: np.ndarray, rel_step: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+                      stations: np.ndarray, rel_step: float = 1e-6,
+                      friction: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """(dp(x_i)/dh(x_j), dq/dh(x_j)) of the recovery model at the imposed drop, for one slice gap
     h (nx,) and the gap stations j in ``stations``: shapes (nx, len(stations)) in Pa/m and
     (len(stations),) in m/s. One-sided differences that narrow the gap, so that the narrowest
@@ -99,7 +113,7 @@ def model_sensitivity(x: np.ndarray, h: np.ndarray, step: LoadStep, fluid: Fluid
     dh = rel_step * h[stations]
     H = np.repeat(h[None, :], stations.size + 1, axis=0)
     H[1 + np.arange(stations.size), stations] -= dh
-    p, q = recovery_flow(x, H, step.Pe, step.Ps, kappa, fluid)
+    p, q = recovery_flow(x, H, step.Pe, step.Ps, kappa, fluid, friction)
     return ((p[1:] - p[0]) / (-dh)[:, None]).T, (q[1:] - q[0]) / (-dh)
 
 
@@ -126,8 +140,14 @@ def spectral_radius(A: np.ndarray, iterations: int = 40, seed: int = 0) -> float
 class ModelJacobian:
     """J^-1 of R(d) = d - G(d) with the flow sensitivity of the Bernoulli-Poiseuille model."""
 
-    def __init__(self, problem: CoupledProblem, fluid: Fluid):
+    def __init__(self, problem: CoupledProblem, fluid: Fluid, friction: float = 0.0):
         self.problem, self.fluid = problem, fluid
+        # The Poiseuille loss of the model (1: fully developed) is off by default: its h^-3
+        # sensitivity is not that of RNSP's developing boundary layers, and on the soft replica
+        # (E = 0.5 MPa) it put a spurious real eigenvalue -0.62 into the model's loop gain, where
+        # the real one has a complex pair of modulus 0.67 that the inviscid model gets as 0.55
+        # (the default scene: 0.41 against 0.41; docs/coupling.md).
+        self.friction = friction
         self._M: dict[float, tuple[np.ndarray, np.ndarray]] = {}  # P_ext -> (M, rows)
         self.shape = problem.wall.gap(problem.rest(0.0), check=False).shape
         self.columns = problem.wall.loaded_columns(self.shape)
@@ -151,7 +171,7 @@ class ModelJacobian:
         ns, nx = self.shape
         h = self.problem.admissible_gap(d)
         if flow is not None and np.any(flow.q):
-            self.kappa = recovery_of(self.problem.x, h, flow.p, flow.q, self.fluid)
+            self.kappa = recovery_of(self.problem.x, h, flow.p, flow.q, self.fluid, self.friction)
         B = np.zeros((self.columns.size, rows.size))  # d p[columns] / d h[rows]
         Bq = np.zeros((ns, rows.size))  # d q_k / d h[rows]
         col_slice, col_x = np.divmod(self.columns, nx)
@@ -160,7 +180,8 @@ class ModelJacobian:
             rk = np.nonzero(row_slice == k)[0]
             ck = np.nonzero(col_slice == k)[0]
             if rk.size and ck.size:
-                Sk, gk = model_sensitivity(self.problem.x, h[k], step, self.fluid, self.kappa[k], row_x[rk])
+                Sk, gk = model_sensitivity(self.problem.x, h[k], step, self.fluid, self.kappa[k], row_x[rk],
+                                           friction=self.friction)
                 B[np.ix_(ck, rk)] = Sk[col_x[ck]]
                 Bq[k, rk] = gk
         self._rows = rows
@@ -204,7 +225,7 @@ class ModelJacobian:
     def model_flux(self, d: np.ndarray, step: LoadStep) -> np.ndarray:
         """The slice fluxes of the Bernoulli-Poiseuille model on the gap of d (m^2/s)."""
         h = self.problem.admissible_gap(d)
-        return recovery_flow(self.problem.x, h, step.Pe, step.Ps, self.kappa, self.fluid)[1]
+        return recovery_flow(self.problem.x, h, step.Pe, step.Ps, self.kappa, self.fluid, self.friction)[1]
 
     def flux_change(self, d: np.ndarray, d_new: np.ndarray) -> np.ndarray:
         """The change of the slice fluxes (m^2/s) that the model predicts for the gap change from
@@ -223,7 +244,8 @@ class StepPreconditioner:
     iqnils either way; on a near-critical spring window the per-evaluation model made the
     secant methods stall at 1e-5 m where the chord converged (docs/coupling.md)."""
 
-    def __init__(self, every_evaluation: bool = False):
+    def __init__(self, every_evaluation: bool = False, friction: float = 0.0):
+        self.friction = friction
         self.jac: ModelJacobian | None = None
         self._step: LoadStep | None = None
         self._fresh = False
@@ -231,7 +253,7 @@ class StepPreconditioner:
 
     def start(self, problem: CoupledProblem, step: LoadStep) -> None:
         if self.jac is None or self.jac.problem is not problem:
-            self.jac = ModelJacobian(problem, problem.flow.fluid)
+            self.jac = ModelJacobian(problem, problem.flow.fluid, self.friction)
         self._step, self._fresh = step, True
 
     def apply(self, d: np.ndarray, R: np.ndarray, flow) -> np.ndarray:
