@@ -27,9 +27,12 @@ def _scene_arg(p: argparse.ArgumentParser, required: bool = False) -> None:
 
 
 def _load(args):
-    from .scene import load_scene
+    from .scene import fidelity_warnings, load_scene
 
-    return load_scene(args.scene, args.overrides, preset=args.preset)
+    scene = load_scene(args.scene, args.overrides, preset=args.preset)
+    for message in fidelity_warnings(scene):
+        print(f"warning: {message}", file=sys.stderr)
+    return scene
 
 
 # ---- commands ---------------------------------------------------------------------------------

@@ -533,6 +533,26 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
     return out
 
 
+# Below these the fidelity study on the replica measured large errors (docs/tradeoff.md, against
+# a 400 x 280, 20-slice, 30 x 20 x 2 Q2-Q1 reference): each entry is (test, message).
+_FIDELITY_WARNINGS = (
+    (lambda sc: sc.flow.model == "rnsp" and (sc.flow.nx < 50 or sc.flow.ny < 35),
+     lambda sc: f"flow.nx x flow.ny = {sc.flow.nx} x {sc.flow.ny} is below the smallest grid verified on the "
+                "replica (50 x 35: within 1 % on A_c); 25 x 16 was 0.9-6.9 % off on A_c and 3-16 % on P_c^0"),
+    (lambda sc: sc.geometry.slices < 5,
+     lambda sc: f"geometry.slices = {sc.geometry.slices}: fewer than the paper's 5; 3 slices were 3.4 % off "
+                "on A_c and 1 slice 10 %"),
+    (lambda sc: sc.wall.model == "elastic" and sc.wall.element == "hex1",
+     lambda sc: "wall.element = 'hex1' locks through the 0.3 mm latex (26 % of the converged deflection on the "
+                "paper's mesh, docs/structure.md); q2q1 is within 1.4 %"),
+)
+
+
+def fidelity_warnings(scene: Scene) -> list[str]:
+    """Settings that pass every check but were measured to be far from converged on the replica."""
+    return [message(scene) for test, message in _FIDELITY_WARNINGS if test(scene)]
+
+
 def load_scene(path: str | Path | None = None, overrides: list[str] | None = None,
                preset: str | None = None) -> Scene:
     """Load a scene file (the built-in replica when ``path`` is None), apply a named preset, then the

@@ -164,3 +164,13 @@ def test_presets_merge_under_the_overrides(tmp_path):
     assert load_scene(f, ["flow.nx=70"], preset="fast").flow.nx == 70
     with pytest.raises(InputError, match="available: fast"):
         load_scene(f, preset="slow")
+
+
+def test_settings_measured_far_from_converged_are_warned_about():
+    from monolithic_fsi.scene import fidelity_warnings
+
+    assert fidelity_warnings(load_scene(None)) == []
+    coarse = fidelity_warnings(load_scene(None, ["flow.nx=20", "geometry.slices=3", "wall.element='hex1'"]))
+    assert len(coarse) == 3
+    assert "flow.nx" in coarse[0] and "geometry.slices" in coarse[1] and "hex1" in coarse[2]
+    assert fidelity_warnings(load_scene(None, ["flow.model='bernoulli'", "flow.nx=20"])) == []  # no RNSP grid

@@ -215,10 +215,13 @@ def _results(scene, problem, slices, records, settings, t0, complete: bool) -> d
     import time
 
     steps = step_results(problem, slices, records, scene.geometry.x_c16)
+    from ..scene import fidelity_warnings
+
     res = {"scene": scene.name, "method": settings.method, "flow_model": problem.flow.name,
-           "complete": complete, "steps": steps,
+           "complete": complete, "warnings": fidelity_warnings(scene), "steps": steps,
            "totals": {"method": settings.method, "fluid_marches": problem.counters.fluid_marches,
                       "G_calls": problem.counters.G_calls, "structure_solves": problem.wall.structure_solves,
+                      "monolithic_fallbacks": problem.counters.monolithic_fallbacks,
                       "iterations": sum(s["iterations"] for s in steps),
                       "wall_time_s": time.perf_counter() - t0}}
     if records and hasattr(problem.wall, "full_displacement"):
