@@ -27,9 +27,12 @@ the identity part of dR_d/dd (unscaled, the Krylov solver of a Newton step sees 
 number of ~1e3 and stalls).
 
 Solved by our IQN-ILS (the default, secant information reused across load steps) or by any SNES
-type on R (``inner`` or the PETSc option snes_type, which wins). The accepted flow reports p* and
-q + dq (the flux correction applied to first order); its shear stresses and separation points
-are those of the march at q.
+type on R (``inner`` or the PETSc option snes_type, which wins), optionally preconditioned by the
+model Jacobian (model_jacobian.py; the flux then follows the geometry through the model's dq/dh).
+The accepted flow reports p* and q + dq (the flux correction applied to first order); its shear
+stresses and separation points are those of the march at q. A step without a drop is solved
+exactly with no march; a step that breaks down (no flow for an iterate's fluxes) or needs more
+than MONOLITHIC_BUDGET iterations is solved again, nested, by IQN-ILS.
 """
 from __future__ import annotations
 
@@ -40,8 +43,8 @@ import numpy as np
 from ..errors import GapClosedError, SolverError
 from ..fluid.base import FlowSolution
 
-from .problem import CoupledProblem, LoadStep, StepOutcome
 from .model_jacobian import recovery_flow
+from .problem import CoupledProblem, LoadStep, StepOutcome
 from .quasi_newton import IQNILS
 from .snes import merged_options, outcome_of, parse_petsc_args, snes_solve
 
@@ -89,7 +92,8 @@ FIRST_RECOVERY = 0.3
 
 
 # Iterations the monolithic system gets per load step before the step is solved nested instead:
-# it converges in 2-5 on the replica (docs/coupling.md); 15 more cost as much as a nested solve.
+# it converges in 2-5 on the replica (docs/coupling.md); 15 iterations cost 75 marches on the
+# default scene, more than a whole nested IQN-ILS step (45-66), so past them nested is the bet.
 MONOLITHIC_BUDGET = 15
 
 
@@ -108,8 +112,8 @@ class MonolithicSolver:
         self.method = cli.pop("snes_type", None) or options.pop("snes_type", None) or inner
         self.cv, self.max_it = cv, max_it
         self.options = merged_options(self.method, {**options, **cli}, None)  # command line wins
-        # with a model Jacobian the map is Newton-like: its first step is taken whole
         self.budget = min(max_it, MONOLITHIC_BUDGET)
+        # with a model Jacobian the map is Newton-like: its first step is taken whole
         self.iqn = (IQNILS(cv, self.budget, reuse=reuse, omega0=1.0 if jacobian != "none" else 0.5)
                     if self.method == "iqnils" else None)
         self._nested_solver = None
