@@ -147,3 +147,17 @@ def test_fe_wall_response_columns_are_its_responses_to_unit_pressures():
 
 def scene_window_a() -> float:
     return load_scene(None).geometry.window_a
+
+
+def test_slices_beyond_a_narrow_window_run_over_the_rigid_support():
+    # b = 7 mm < 7.2 mm, the centre of the outer slices of a 5-slice 18 mm duct: their gap is the
+    # undeformed one whatever the wall does, the inner slices' gap moves
+    from monolithic_fsi.coupling.driver import build_coupled
+
+    problem, slices = build_coupled(load_scene(None, ["geometry.window_b=0.007", "wall.n_circ=6", "wall.n_axial=4",
+                                                      "flow.nx=60", "flow.ny=30"]))
+    assert np.all(np.abs(slices.z[[0, -1]]) > 0.007)
+    d = problem.rest(700.0)
+    h = problem.wall.gap(d)
+    np.testing.assert_array_equal(h[[0, -1]], problem.wall.h0[[0, -1]])
+    assert np.all(np.min(h[1:-1], axis=1) < np.min(problem.wall.h0[1:-1], axis=1))

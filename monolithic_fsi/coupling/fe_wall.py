@@ -79,11 +79,13 @@ class FEWall(Wall):
         # functions of the other nodes vanish on the outer faces)
         self.x_probe = _line_probe_x(window_a, R, probes_per_element * n_circ + 1)
         self.z_area = np.linspace(-W / 2, W / 2, n_area_lines)
+        # a slice whose centre line lies beyond the window (|z| >= b) runs over the rigid support:
+        # its gap stays h0 (no probe line)
+        slice_inside = np.abs(slices.z) < window_b
         inside = np.abs(self.z_area) < window_b
-        lines = self._probe_lines(np.concatenate([slices.z, self.z_area[inside]]))
-        self._line_probe = lines[:ns]
-        area_lines = iter(lines[ns:])
-        self._area_probe = [next(area_lines) if k else None for k in inside]
+        lines = iter(self._probe_lines(np.concatenate([slices.z[slice_inside], self.z_area[inside]])))
+        self._line_probe = [next(lines) if k else None for k in slice_inside]
+        self._area_probe = [next(lines) if k else None for k in inside]
         self._window = (self.x > -window_a) & (self.x < window_a)
 
         # The dense compliance d = C p costs min(rows, columns) solves to build and pays off
@@ -139,6 +141,8 @@ class FEWall(Wall):
     def gap(self, d: np.ndarray, check: bool = True) -> np.ndarray:
         h = self.h0.copy()
         for k, probe in enumerate(self._line_probe):
+            if probe is None:
+                continue
             X, Y = self._deformed_line(d, probe)
             order = np.argsort(X)  # displacements are small: the curve stays a graph over x
             h[k, self._window] = np.interp(self.x[self._window], X[order], Y[order])
