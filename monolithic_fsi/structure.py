@@ -31,7 +31,7 @@ import scipy.sparse.linalg as spla
 from scipy.spatial import cKDTree
 from skfem import (Basis, BilinearForm, ElementHex1, ElementHex2, ElementVector, FacetBasis,
                    Functional, LinearForm, MeshHex, asm)
-from skfem.helpers import ddot, div, dot, sym_grad, trace
+from skfem.helpers import ddot, div, dot, grad, sym_grad, trace
 from skfem.models.elasticity import lame_parameters, linear_elasticity
 
 from .errors import InputError, SolverError
@@ -103,7 +103,9 @@ def stiffness_matrix(basis, material: Material) -> sp.csr_matrix:
 
 @BilinearForm
 def _deviatoric_part(u, v, w):
-    return 2.0 * w["mu"] * ddot(sym_grad(u), sym_grad(v))
+    # 2 mu eps(u) : eps(v), written eps(u) : grad(v) (eps(u) is symmetric): the same integrand
+    # with one symmetrization per basis pair instead of two (this form is most of the assembly)
+    return 2.0 * w["mu"] * ddot(sym_grad(u), grad(v))
 
 
 @BilinearForm
@@ -191,22 +193,30 @@ def locate_points(mesh: MeshHex, points: np.ndarray, tol: float = 1e-6,
     best_e = np.full(npnt, -1)
     best_X = np.zeros((3, npnt))
     best_d = np.full(npnt, np.inf)
+    todo = np.arange(npnt)
     for c in range(k):
-        cells = cand[:, c]
+        # only the points not yet inside an element try their next candidate (most are found by
+        # the nearest centroid: this loop was most of the wall's build time)
+        cells = cand[todo, c]
         corners = _hex1_corners(mesh, cells)  # (3, 8, n)
-        X = np.full((3, npnt), 0.5)
+        target = points[:, todo]
+        X = np.full((3, todo.size), 0.5)
         for _ in range(30):
             phi = np.array([e1.lbasis(X, i)[0] for i in range(8)])  # (8, n)
             dphi = np.array([e1.lbasis(X, i)[1] for i in range(8)])  # (8, 3, n)
             F = np.einsum("cin,in->cn", corners, phi)
             J = np.einsum("cin,idn->ncd", corners, dphi)
-            dX = np.linalg.solve(J, (points - F).T[..., None])[..., 0].T
+            dX = np.linalg.solve(J, (target - F).T[..., None])[..., 0].T
             X = np.clip(X + dX, -1.0, 2.0)
             if np.max(np.abs(dX)) < 1e-13:
                 break
         d = np.max(np.maximum(np.maximum(-X, X - 1.0), 0.0), axis=0)
-        better = d < best_d
-        best_d[better], best_e[better], best_X[:, better] = d[better], cells[better], X[:, better]
+        better = d < best_d[todo]
+        idx = todo[better]
+        best_d[idx], best_e[idx], best_X[:, idx] = d[better], cells[better], X[:, better]
+        todo = todo[best_d[todo] > 1e-12]
+        if todo.size == 0:
+            break
     bad = np.nonzero(best_d > tol)[0]
     if bad.size:
         raise InputError(f"probe point {points[:, bad[0]].tolist()} (m) is outside the mesh "

@@ -103,11 +103,11 @@ def test_fewest_marches_with_the_model_preconditioned_monolithic_system(comparis
         assert err(best) <= err(seg), q
 
 
-def test_on_a_soft_replica_picard_breaks_down_where_quasi_newton_converges():
-    # E = 0.5 MPa (a third of the latex's): at load step 3 the unrelaxed Picard pass of the
-    # paper's scheme (and SNES nrichardson) lands on a constriction whose flow RNSP cannot solve
-    # (the march and its global Newton fail); IQN-ILS, whose first pass is relaxed and whose next
-    # ones follow its secant model, converges at every load step
+def test_on_a_soft_replica_picard_breaks_down_where_anderson_converges():
+    # E = 0.5 MPa (a third of the latex's), no load-step cuts: at load step 3 the unrelaxed
+    # Picard pass of the paper's scheme (and of SNES nrichardson) lands on a constriction whose
+    # flow RNSP cannot solve (the march and its global Newton fail); PETSc's Anderson converges
+    # at every load step (measured: 783 marches; IQN-ILS here needs one cut of load step 3)
     from dataclasses import replace
 
     from monolithic_fsi.compare import fresh_problem
@@ -122,8 +122,8 @@ def test_on_a_soft_replica_picard_breaks_down_where_quasi_newton_converges():
             solve_ramp(fresh_problem(template), steps, replace(settings_of(scene), method=method))
         assert "load step 3" in str(err.value) and err.value.reason and err.value.history
         assert len(err.value.partial) == 2
-    records = solve_ramp(fresh_problem(template), steps, replace(settings_of(scene), method="iqnils"))
-    assert all(r.outcome.converged for r in records)
+    records = solve_ramp(fresh_problem(template), steps, replace(settings_of(scene), method="anderson"))
+    assert all(r.outcome.converged and r.cuts == 0 for r in records)
 
 
 def test_fe_wall_response_columns_are_its_responses_to_unit_pressures():

@@ -101,3 +101,31 @@ def test_picard_stalls_where_anderson_converges():
     pb = CoupledProblem(flow, SpringWall(x, h0, 5e5, mask=mask), x, h_floor=1e-6)
     rec = solve_ramp(pb, step, MethodSettings(method="anderson", **settings))[0]
     assert rec.outcome.converged and rec.outcome.iterations < 60
+
+
+def test_a_failed_extrapolation_is_solved_again_from_the_last_state():
+    # the linear predictor can overshoot onto a geometry without a flow: the step is then solved
+    # from the last accepted state (counted) before any cut; a closure is not retried
+    from monolithic_fsi.coupling.driver import _solve_predicted
+    from monolithic_fsi.errors import GapClosedError
+
+    pb = make_problem(1.5e4)
+    history = [(0.0, np.zeros(3)), (10.0, np.ones(3))]
+    starts = []
+
+    def solve(problem, step, d0):
+        starts.append(d0.copy())
+        if len(starts) == 1:
+            raise SolverError("no flow on the extrapolated geometry", reason="march")
+        return "solved"
+
+    assert _solve_predicted(pb, LoadStep(20.0, 0.0, 0.0), solve, history, "linear") == "solved"
+    np.testing.assert_allclose(starts[0], 2.0)  # the extrapolation, then the last state
+    np.testing.assert_allclose(starts[1], 1.0)
+    assert pb.counters.predictor_fallbacks == 1
+
+    def closes(problem, step, d0):
+        raise GapClosedError("closed", reason="gap closed")
+
+    with pytest.raises(GapClosedError):
+        _solve_predicted(pb, LoadStep(20.0, 0.0, 0.0), closes, history, "linear")

@@ -110,6 +110,21 @@ def solve_ramp(problem: CoupledProblem, steps: list[LoadStep], settings: MethodS
     return records
 
 
+def _solve_predicted(problem, step: LoadStep, solve, history, predictor: str) -> StepOutcome:
+    """Solve a (sub-)step from the predicted state; if an extrapolated prediction lands where the
+    flow cannot be solved (a soft wall: the linear extrapolation overshoots the constriction),
+    solve it again from the last accepted state before the step is cut."""
+    try:
+        return solve(problem, step, _predict(history, step.Pe, predictor))
+    except GapClosedError:
+        raise
+    except SolverError:
+        if predictor == "constant" or len(history) < 2:
+            raise
+        problem.counters.predictor_fallbacks += 1
+        return solve(problem, step, _predict(history, step.Pe, "constant"))
+
+
 def _solve_with_cuts(problem, target: LoadStep, Ps_from: float, solve, history, settings, accept_unconverged,
                      index, records):
     """Solve one load step, halving the increment from the last accepted state when it fails."""
@@ -126,8 +141,7 @@ def _solve_with_cuts(problem, target: LoadStep, Ps_from: float, solve, history, 
                 t = j / n_sub
                 sub = target if j == n_sub else LoadStep(Pe=Pe_j, Ps=Ps_from + t * (target.Ps - Ps_from),
                                                           P_ext=target.P_ext)
-                d0 = _predict(sub_hist, sub.Pe, settings.predictor)
-                outcome = solve(problem, sub, d0)
+                outcome = _solve_predicted(problem, sub, solve, sub_hist, settings.predictor)
                 problem.check_closure(outcome.d)
                 if not outcome.converged and not accept_unconverged:
                     raise SolverError(outcome.reason, reason=outcome.reason, history=outcome.history)
@@ -222,6 +236,7 @@ def _results(scene, problem, slices, records, settings, t0, complete: bool) -> d
            "totals": {"method": settings.method, "fluid_marches": problem.counters.fluid_marches,
                       "G_calls": problem.counters.G_calls, "structure_solves": problem.wall.structure_solves,
                       "monolithic_fallbacks": problem.counters.monolithic_fallbacks,
+                      "predictor_fallbacks": problem.counters.predictor_fallbacks,
                       "iterations": sum(s["iterations"] for s in steps),
                       "wall_time_s": time.perf_counter() - t0}}
     if records and hasattr(problem.wall, "full_displacement"):

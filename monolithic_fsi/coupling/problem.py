@@ -23,6 +23,7 @@ class Counters:
     G_calls: int = 0  # evaluations of the fixed-point map
     fluid_marches: int = 0  # single-slice flow solves, as reported by the flow model
     monolithic_fallbacks: int = 0  # monolithic: load steps solved by the nested method instead
+    predictor_fallbacks: int = 0  # steps solved again from the last state: the extrapolation failed
 
     def snapshot(self) -> tuple[int, int]:
         return self.G_calls, self.fluid_marches
