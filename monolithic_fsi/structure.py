@@ -31,7 +31,7 @@ import scipy.sparse.linalg as spla
 from scipy.spatial import cKDTree
 from skfem import (Basis, BilinearForm, ElementHex1, ElementHex2, ElementVector, FacetBasis,
                    Functional, LinearForm, MeshHex, asm)
-from skfem.helpers import ddot, div, dot, grad, sym_grad, trace
+from skfem.helpers import ddot, div, dot, sym_grad, trace
 from skfem.models.elasticity import lame_parameters, linear_elasticity
 
 from .errors import InputError, SolverError
@@ -103,9 +103,11 @@ def stiffness_matrix(basis, material: Material) -> sp.csr_matrix:
 
 @BilinearForm
 def _deviatoric_part(u, v, w):
-    # 2 mu eps(u) : eps(v), written eps(u) : grad(v) (eps(u) is symmetric): the same integrand
-    # with one symmetrization per basis pair instead of two (this form is most of the assembly)
-    return 2.0 * w["mu"] * ddot(sym_grad(u), grad(v))
+    # (eps(u) : grad(v) is the same integrand for a 0.1 s faster build, but its round-off
+    # changed results that depend on the path: the growth rate fitted to a perturbed dynamic
+    # run at Pe = 43 Pa (-8.9 against the eigenvalue's -4.9 1/s, tests/test_dynamics.py) and the
+    # soft-wall coupling (IQN-ILS 814 -> 1936 marches): kept as it was validated)
+    return 2.0 * w["mu"] * ddot(sym_grad(u), sym_grad(v))
 
 
 @BilinearForm
