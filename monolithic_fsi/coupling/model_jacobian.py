@@ -148,7 +148,11 @@ class ModelJacobian:
         # the real one has a complex pair of modulus 0.67 that the inviscid model gets as 0.55
         # (the default scene: 0.41 against 0.41; docs/coupling.md).
         self.friction = friction
-        self._M: dict[float, tuple[np.ndarray, np.ndarray]] = {}  # P_ext -> (M, rows)
+        # P_ext -> (M, rows); kept on the wall, which every problem built on it shares (the
+        # methods of one `compare` run), since M depends on the wall and P_ext only
+        if not hasattr(problem.wall, "_gap_compliance_cache"):
+            problem.wall._gap_compliance_cache = {}
+        self._M: dict[float, tuple[np.ndarray, np.ndarray]] = problem.wall._gap_compliance_cache
         self.shape = problem.wall.gap(problem.rest(0.0), check=False).shape
         self.columns = problem.wall.loaded_columns(self.shape)
         self._factor = None
