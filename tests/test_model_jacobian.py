@@ -105,3 +105,15 @@ def test_model_newton_converges_quadratically_when_the_model_is_the_flow():
     big = r[r > 1e-11]  # above the round-off of the finite-difference Jacobian
     orders = np.log(big[2:] / big[1:-1]) / np.log(big[1:-1] / big[:-2])
     assert orders[-1] > 1.8, r
+
+
+def test_the_model_is_not_trusted_for_a_step_that_starts_far_from_its_solution():
+    from monolithic_fsi.coupling.model_jacobian import ModelJacobian
+
+    wall = SpringWall(X, throat(), 2e5)
+    pb = CoupledProblem(Bernoulli(AIR), wall, X)
+    jac = ModelJacobian(pb, AIR)
+    d = np.zeros(X.size)
+    h = throat()[0]
+    assert jac.trusted(d, 0.1 * h)  # the first residual would change the gap by 10 %
+    assert not jac.trusted(d, 0.5 * h)  # by 50 %: beyond a linear model

@@ -159,6 +159,7 @@ class ModelJacobian:
         self.updates = 0
         self.kappa = np.zeros(self.shape[0])  # pressure recovery per slice (0: the free jet)
         self.max_gap_change = 0.3  # largest relative gap change of one model step
+        self.trust_gap_change = 0.25  # largest relative gap change of a step's first residual
         self.rho_max = 0.8  # largest spectral radius of the model's loop gain M B
         self.gain_scale, self.loop_gain = 1.0, 0.0
         self.limited = 0  # steps that the limit shortened
@@ -216,6 +217,16 @@ class ModelJacobian:
             self.limited += 1
         return step
 
+    def trusted(self, d: np.ndarray, R: np.ndarray) -> bool:
+        """Whether a linear model built at d can be trusted for a step whose first residual is R:
+        no gap may change by more than ``trust_gap_change`` of itself. On the soft wall
+        (E = 0.5 MPa) the first flowing step starts 0.98 mm from its solution over a 1.4 mm gap,
+        and the chord model built there diverged (docs/coupling.md); on the default scene the
+        steps start 0.1-0.2 mm away."""
+        h = self.problem.wall.gap(d, check=False)
+        dh = self.problem.wall.gap(d - R, check=False) - h
+        return bool(np.max(np.abs(dh) / np.maximum(h, 1e-300)) <= self.trust_gap_change)
+
     def _solve(self, r: np.ndarray) -> np.ndarray:
         wall = self.problem.wall
         scale = max(float(np.max(np.abs(r))), 1e-300)
@@ -258,10 +269,16 @@ class StepPreconditioner:
     def start(self, problem: CoupledProblem, step: LoadStep) -> None:
         if self.jac is None or self.jac.problem is not problem:
             self.jac = ModelJacobian(problem, problem.flow.fluid, self.friction)
-        self._step, self._fresh = step, True
+        self._step, self._fresh, self.active = step, True, True
 
     def apply(self, d: np.ndarray, R: np.ndarray, flow) -> np.ndarray:
+        """J^-1 R, or R itself for the whole step when the step starts too far from its solution
+        for a linear model (``trusted``)."""
+        if self._fresh:
+            self.active = self.jac.trusted(d, R)
+        if not self.active:
+            return R
         if self._fresh or self.every_evaluation:
             self.jac.update(d, self._step, flow)
-            self._fresh = False
+        self._fresh = False
         return self.jac.solve(R)

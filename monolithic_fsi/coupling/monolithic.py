@@ -243,10 +243,17 @@ class MonolithicSolver:
 
         jac = self.model_jacobian(problem, step, d0, base)
 
+        trust: list[bool] = []  # decided at the step's first evaluation (jac.trusted)
+
         def Ht(X):
-            """The preconditioned map X - J^-1 R(X) and max |R|, the quantity of the test."""
+            """The preconditioned map X - J^-1 R(X) and max |R|, the quantity of the test; the
+            plain map for a step that starts too far from its solution for the model."""
             HX = H(X)
             R = X - HX
+            if not trust:
+                trust.append(jac.trusted(X[:n], R[:n]))
+            if not trust[0]:
+                return HX, float(np.max(np.abs(R)))
             d_new = X[:n] - jac.solve(R[:n])
             # the flux follows the geometry: the corrected flux of this geometry, moved by the
             # model's flux change for the new one (a frozen flux lags every wall update)
