@@ -150,6 +150,31 @@ def _finite(x) -> bool:
     return bool(np.all(np.isfinite(np.asarray(x, dtype=float))))
 
 
+def flux_falls_where_the_duct_does_not_close(Pe: np.ndarray, Q: np.ndarray, A: np.ndarray) -> bool:
+    """Whether, between two load steps, more drop gives less flux without the constriction
+    closing towards the larger drop (the only way a collapsible duct may limit its flow)."""
+    order = np.argsort(Pe)
+    P, dQ, dA = Pe[order], np.diff(Q[order]), np.diff(A[order])
+    if np.ptp(P) == 0:
+        return False
+    tol = 1e-6 * max(np.abs(Q).max(), 1e-12)
+    same_side = np.sign(P[1:]) * np.sign(P[:-1]) >= 0  # (0 belongs to both sides)
+    forward = (P[1:] > 0) | ((P[1:] == 0) & (P[:-1] > 0))
+    towards_larger_drop = np.where(forward, dA, -dA)  # the A_c change towards the larger |Pe|
+    falls = dQ < -tol
+    return bool(np.any(falls & ~(same_side & (towards_larger_drop < 0))))
+
+
+def test_flux_may_fall_only_where_the_duct_closes():
+    f = flux_falls_where_the_duct_does_not_close
+    Pe = np.array([0.0, -600.0, -1200.0, -1800.0])
+    assert not f(Pe, np.array([0.0, -4.7e-4, -4.9e-4, -4.8e-4]), np.array([28.0, 16.0, 12.0, 9.6]))  # limited
+    assert f(Pe, np.array([0.0, -4.7e-4, -4.9e-4, -4.8e-4]), np.array([28.0, 16.0, 12.0, 13.0]))  # reopens
+    Pe = np.array([0.0, 200.0, 400.0])
+    assert not f(Pe, np.array([0.0, 2e-4, 3e-4]), np.array([28.0, 27.0, 26.0]))  # plain monotone
+    assert f(Pe, np.array([0.0, 3e-4, 2e-4]), np.array([28.0, 27.0, 27.5]))
+
+
 def check_physics(out: dict, method: str) -> list[str]:
     """Violations of the physical checks of a converged ramp (empty list: all pass)."""
     bad = []
@@ -181,13 +206,18 @@ def check_physics(out: dict, method: str) -> list[str]:
                 bad.append(f"{tag}: residual {s['residual']:.2e} >= cv = {cv:.1e}")
     scene = out["scene"]
     if scene.loading.outlet == "constant" and len(steps) > 1:
+        # More drop, more flux, unless the constriction closes: a collapsible duct may limit its
+        # flow (the flux saturates and falls while the drop grows: negative effort dependence,
+        # the Starling-resistor behaviour behind apnea), but only while A_c falls. Measured on
+        # Pe = -3000 Pa: |Q| peaks at 4.88e-4 m^3/s at Pe = -1200 Pa and falls to 4.66e-4 as the
+        # throat closes from 0.14 to 0.011 mm (A_c 11.9 -> 7.4 mm^2).
         Pe = np.array([s["Pe"] for s in steps])
         Q = np.array([s["Q"] for s in steps])
-        order = np.argsort(Pe)
-        dQ = np.diff(Q[order])
-        tol = 1e-6 * max(np.abs(Q).max(), 1e-12)
-        if np.any(dQ < -tol) and np.ptp(Pe) > 0:
-            bad.append(f"Q not monotone in Pe: {Q[order].tolist()}")
+        A = np.array([s["A_c"] for s in steps])
+        if flux_falls_where_the_duct_does_not_close(Pe, Q, A):
+            order = np.argsort(Pe)
+            bad.append(f"Q not monotone in Pe where the duct does not close: Q = {Q[order].tolist()}, "
+                       f"A_c = {A[order].tolist()}")
     return bad
 
 
