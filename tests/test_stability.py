@@ -130,6 +130,7 @@ def run_case(name: str, method: str) -> dict:
     except InputError as exc:
         return {"status": "input error", "error": exc, "time": time.perf_counter() - t0}
     settings = replace(settings_of(scene), method=method)
+    template.flow.reset_warm_start()  # every method starts cold: outcomes do not depend on the order
     pb = CoupledProblem(template.flow, template.wall, template.x, h_floor=template.h_floor)
     try:
         records = solve_ramp(pb, steps, settings)
