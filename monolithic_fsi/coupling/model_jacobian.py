@@ -201,6 +201,7 @@ class ModelJacobian:
         self._Bq = Bq * self.gain_scale
         self._factor = la.lu_factor(np.eye(rows.size) - loop * self.gain_scale)
         self._d = d.copy()
+        self._h = self.problem.wall.gap(d, check=False)  # the gap at the model's state
         self.updates += 1
 
     def solve(self, r: np.ndarray) -> np.ndarray:
@@ -209,7 +210,7 @@ class ModelJacobian:
         nearly singular) its step can be far larger than the real one, and a step that closes the
         channel has no flow."""
         step = self._solve(r)
-        h = self.problem.wall.gap(self._d, check=False)
+        h = self._h
         dh = self.problem.wall.gap(self._d - step, check=False) - h
         worst = float(np.max(np.abs(dh) / np.maximum(h, 1e-300)))
         if worst > self.max_gap_change:
@@ -231,7 +232,7 @@ class ModelJacobian:
         wall = self.problem.wall
         scale = max(float(np.max(np.abs(r))), 1e-300)
         t = 1e-7 / scale  # P r by a difference over a 1e-7 m displacement (the gap is nearly linear)
-        Pr = (wall.gap(self._d + t * r, check=False).ravel() - wall.gap(self._d, check=False).ravel()) / t
+        Pr = (wall.gap(self._d + t * r, check=False) - self._h).ravel() / t
         y = self._B @ la.lu_solve(self._factor, Pr[self._rows])
         p = np.zeros(self.shape[0] * self.shape[1])
         p[self.columns] = y
@@ -273,12 +274,9 @@ class StepPreconditioner:
 
     def apply(self, d: np.ndarray, R: np.ndarray, flow) -> np.ndarray:
         """J^-1 R, or R itself for the whole step when the step starts too far from its solution
-        for a linear model (``trusted``)."""
-        if self._fresh:
-            self.active = self.jac.trusted(d, R)
-        if not self.active:
-            return R
-        if self._fresh or self.every_evaluation:
+        for a linear model (``trusted``; with ``every_evaluation``, judged at every evaluation)."""
+        if self._fresh or self.every_evaluation:  # (Newton judges and rebuilds at every evaluation)
             self.jac.update(d, self._step, flow)
-        self._fresh = False
-        return self.jac.solve(R)
+            self.active = self.jac.trusted(d, R)
+            self._fresh = False
+        return self.jac.solve(R) if self.active else R

@@ -43,7 +43,7 @@ import numpy as np
 from ..errors import GapClosedError, SolverError
 from ..fluid.base import FlowSolution
 
-from .model_jacobian import recovery_flow
+from .model_jacobian import StepPreconditioner, recovery_flow
 from .problem import CoupledProblem, LoadStep, StepOutcome
 from .quasi_newton import IQNILS
 from .snes import merged_options, outcome_of, parse_petsc_args, snes_solve
@@ -120,7 +120,7 @@ class MonolithicSolver:
         self._scale: float | None = None
         self._dp_prev: float = 0.0
         self.jacobian = jacobian
-        self._jac = None
+        self._pre = StepPreconditioner() if jacobian != "none" else None  # the model Jacobian
         self._prev = None  # (d, load step) of the last converged step, for the flux predictor
 
     def pressure_scale(self, problem: CoupledProblem) -> float:
@@ -145,12 +145,6 @@ class MonolithicSolver:
         except SolverError as exc:
             raise _Breakdown(f"no flow for the iterate's fluxes ({exc})") from exc
 
-    def model_jacobian(self, problem, step, d0, flow):
-        if self._jac is None:
-            return None
-        self._jac.update(d0, step, flow)
-        return self._jac
-
     def initial_fluxes(self, problem: CoupledProblem, step: LoadStep, d0: np.ndarray) -> np.ndarray:
         q_prev = problem.q_guess
         dp = abs(step.Pe - step.Ps)
@@ -162,11 +156,12 @@ class MonolithicSolver:
                 q0 = recovery_flow(x, h, step.Pe, step.Ps, FIRST_RECOVERY, problem.flow.fluid)[1]
             else:  # towards the inlet: the mirrored channel
                 q0 = -recovery_flow(-x[::-1], h[:, ::-1], step.Ps, step.Pe, FIRST_RECOVERY, problem.flow.fluid)[1]
-        elif self._jac is not None and self._prev is not None:
-            # the previous fluxes times the Bernoulli-Poiseuille model's flux ratio between the
-            # previous state and this one: the flux follows both the drop and the geometry
+        elif self._pre is not None and self._pre.jac is not None and self._prev is not None:
+            # the previous fluxes times the quasi-1D model's flux ratio between the previous state
+            # and this one: the flux follows both the drop and the geometry
             d_prev, step_prev = self._prev
-            ratio = self._jac.model_flux(d0, step) / self._jac.model_flux(d_prev, step_prev)
+            model = self._pre.jac
+            ratio = model.model_flux(d0, step) / model.model_flux(d_prev, step_prev)
             q0 = q_prev * np.where(np.isfinite(ratio) & (ratio > 0), ratio, np.sqrt(dp / max(self._dp_prev, 1e-12)))
         else:  # the previous step's fluxes, scaled like Bernoulli's q ~ sqrt(dp)
             q0 = q_prev * np.sqrt(dp / max(self._dp_prev or dp, 1e-12))
@@ -186,10 +181,8 @@ class MonolithicSolver:
     def solve_step(self, problem: CoupledProblem, step: LoadStep, d0: np.ndarray) -> StepOutcome:
         """One load step: the monolithic system within ``budget`` iterations, else the nested
         IQN-ILS solve of the step (counted in problem.counters.monolithic_fallbacks)."""
-        if self.jacobian != "none" and (self._jac is None or self._jac.problem is not problem):
-            from .model_jacobian import ModelJacobian
-
-            self._jac, self._prev = ModelJacobian(problem, problem.flow.fluid), None
+        if self._pre is not None and self._pre.jac is not None and self._pre.jac.problem is not problem:
+            self._prev = None  # a new problem: the last state is not this one's
         if step.Pe == step.Ps:
             return self.no_flow_step(problem, step, d0)
         try:
@@ -208,12 +201,11 @@ class MonolithicSolver:
         nested = self._nested().solve_step(problem, step, d0)
         spent = outcome.iterations if outcome is not None else 0
         return replace(nested, iterations=nested.iterations + spent,
-                               reason=f"monolithic: {why}; nested iqnils: {nested.reason}",
-                               history=(outcome.history if outcome is not None else []) + nested.history)
+                       reason=f"monolithic: {why}; nested iqnils: {nested.reason}",
+                       history=(outcome.history if outcome is not None else []) + nested.history)
 
     def _nested(self):
         if self._nested_solver is None:
-            from .model_jacobian import StepPreconditioner
             from .quasi_newton import NestedIQNILS
 
             pre = StepPreconditioner() if self.jacobian != "none" else None
@@ -228,40 +220,41 @@ class MonolithicSolver:
         c = -self.pressure_scale(problem) * sens.outlet  # m per (m^2/s)
         rest = problem.rest(step.P_ext)
         X0 = np.concatenate([d0, q0 * c])
-        cache = {X0.tobytes(): base}  # the base march is not repeated
+        marched = {X0.tobytes(): base}  # the march of each recent iterate; the base is not repeated
         flows: dict[bytes, FlowSolution] = {}  # the corrected flow of the latest iterates
 
         def H(X):
             key = X.tobytes()
-            sol = cache.pop(key, None) or self.flow_at(problem, step, X[:n], X[n:] / c)
+            sol = marched.get(key) or self.flow_at(problem, step, X[:n], X[n:] / c)
             problem.counters.G_calls += 1
             flow, dq = corrected_flow(sol, sens, step.Ps)
-            flows[key] = flow
-            if len(flows) > 16:
-                flows.pop(next(iter(flows)))
+            for kept in (marched, flows):
+                if len(kept) > 16:
+                    kept.pop(next(iter(kept)))
+            marched[key], flows[key] = sol, flow
             return np.concatenate([rest + problem.wall.response(flow.p), (X[n:] / c + dq) * c])
 
-        jac = self.model_jacobian(problem, step, d0, base)
-
-        trust: list[bool] = []  # decided at the step's first evaluation (jac.trusted)
+        pre = self._pre
+        if pre is not None:
+            pre.start(problem, step)
 
         def Ht(X):
             """The preconditioned map X - J^-1 R(X) and max |R|, the quantity of the test; the
             plain map for a step that starts too far from its solution for the model."""
             HX = H(X)
             R = X - HX
-            if not trust:
-                trust.append(jac.trusted(X[:n], R[:n]))
-            if not trust[0]:
+            # the model is calibrated on the march at the uncorrected flux
+            correction = pre.apply(X[:n], R[:n], marched[X.tobytes()])
+            if not pre.active:
                 return HX, float(np.max(np.abs(R)))
-            d_new = X[:n] - jac.solve(R[:n])
+            d_new = X[:n] - correction
             # the flux follows the geometry: the corrected flux of this geometry, moved by the
             # model's flux change for the new one (a frozen flux lags every wall update)
-            q_new = HX[n:] / c + jac.flux_change(X[:n], d_new)
+            q_new = HX[n:] / c + pre.jac.flux_change(X[:n], d_new)
             return np.concatenate([d_new, q_new * c]), float(np.max(np.abs(R)))
 
         if self.iqn is not None:
-            X, r, ok, k, hist = self.iqn.solve(H if jac is None else Ht, X0)
+            X, r, ok, k, hist = self.iqn.solve(H if pre is None else Ht, X0)
             flow = flows[X.tobytes()]
             problem.q_guess = flow.q
             self._prev = (X[:n].copy(), step) if ok else None
@@ -270,7 +263,7 @@ class MonolithicSolver:
                                residual=hist[-1], history=hist)
 
         def residual(X):
-            if jac is None:
+            if pre is None:
                 return X - H(X), flows[X.tobytes()]
             Y, rmax = Ht(X)
             return X - Y, flows[X.tobytes()], rmax

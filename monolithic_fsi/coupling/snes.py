@@ -118,15 +118,15 @@ def snes_solve(residual_fn, x0: np.ndarray, method: str, cv: float, max_it: int,
     unchanged.
     """
     PETSc = petsc()
-    evaluated: dict[bytes, tuple[np.ndarray, object]] = {}  # our own residuals, keyed by the iterate
+    evaluated: dict[bytes, tuple[np.ndarray, object, float]] = {}  # (r, extra, max |R|) by iterate
     history: list[float] = []
 
     def function(snes, X, F):
         x = X.getArray(readonly=True).copy()
-        r, extra, *true_norm = residual_fn(x)
+        r, extra, rmax = _with_norm(residual_fn(x))
         if len(evaluated) > 16:
             evaluated.clear()
-        evaluated[x.tobytes()] = (r, extra, true_norm[0] if true_norm else float(np.max(np.abs(r))))
+        evaluated[x.tobytes()] = (r, extra, rmax)
         F.setArray(r)
 
     def converged(snes, it, norms):
