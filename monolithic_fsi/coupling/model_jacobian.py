@@ -20,8 +20,9 @@ model solve per gap station. Safeguards: the loop gain M B is capped at a spectr
 0.8 (a model that believes the coupling unstable turns the Newton step around), and a step
 changes no gap by more than 30 %. Measured (docs/coupling.md): on the default replica the
 model's leading loop-gain eigenvalues are 0.31 +- 0.26i against the real 0.30 +- 0.29i, and
-every method needs about 2 iterations per load step; on a soft wall (E = 0.5 MPa) or a
-near-critical spring window it helps the first iteration and then slows the methods down.
+every method needs about 2 iterations per load step; on a soft wall (E = 0.5 MPa) it helps
+the nested methods once the trust test (below) keeps it out of the steps that start far away,
+and on a near-critical spring window it slows IQN-ILS down (40 iterations instead of 32).
 """
 from __future__ import annotations
 
