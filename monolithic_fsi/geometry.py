@@ -1,6 +1,6 @@
 """Geometry of the duct: the undeformed gap h(x, z), the slices, h_c(z) and A_c.
 
-Coordinates (DESIGN.md 1): x along the pipe (flow direction, x = 0 at the initial
+Coordinates (docs/model.md): x along the pipe (flow direction, x = 0 at the initial
 constriction), y up from the flat plate (y = 0), z lateral, along the latex cylinder's axis.
 The latex tube's outer surface is the circle of radius R = D/2 whose lowest line is at
 y = h_c0, so the undeformed gap of the replica is
@@ -17,7 +17,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InputError
-from .scene import Scene, check_profile, profile_table
 
 
 @dataclass(frozen=True)
@@ -69,23 +68,6 @@ def replica_gap(x: np.ndarray, h_c: float | np.ndarray, R: float, h_max: float =
     rise = R - np.sqrt(R * R - x * x)
     h = np.asarray(h_c, dtype=float)[..., None] + rise if np.ndim(h_c) else h_c + rise
     return np.minimum(h, h_max)
-
-
-def undeformed_gap(scene: Scene, x: np.ndarray) -> np.ndarray:
-    """The gap of every slice on the stations x, shape (N, nx), for the scene's geometry."""
-    g = scene.geometry
-    n = g.slices
-    if g.kind == "replica":
-        h = replica_gap(x, g.h_c0, g.D / 2, pipe_height(g.pipe_diameter, g.duct_width))
-    else:
-        xs, hs = profile_table(scene)
-        check_profile(xs, hs)
-        x = np.asarray(x, dtype=float)
-        if x[0] < xs[0] - 1e-12 or x[-1] > xs[-1] + 1e-12:
-            raise InputError(f"geometry.profile_x covers [{xs[0]:g}, {xs[-1]:g}] m but the fluid domain is "
-                             f"[{x[0]:g}, {x[-1]:g}] m (geometry.x_in, geometry.x_out): extend the table")
-        h = np.interp(x, xs, hs)
-    return np.broadcast_to(h, (n, np.size(x))).copy()
 
 
 def constriction_height(x: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -1,10 +1,10 @@
-"""The quantities users read off a solution: sensor pressures, flux, h_c(z), A_c."""
+"""The quantities users read off a flow solution: the sensor pressures and the flux."""
 from __future__ import annotations
 
 import numpy as np
 
 from .fluid.base import FlowSolution
-from .geometry import Slices, constriction_area_slices, constriction_height
+from .geometry import Slices
 
 
 def sensor_pressure(sol: FlowSolution, slices: Slices, x0: float, z0: float = 0.0) -> float:
@@ -19,21 +19,3 @@ def sensor_pressure(sol: FlowSolution, slices: Slices, x0: float, z0: float = 0.
 def total_flux(sol: FlowSolution, slices: Slices) -> float:
     """Volume flow rate Q = sum of q_k times the slice width (m^3/s)."""
     return float(np.sum(sol.q * slices.width))
-
-
-def step_record(Pe: float, Ps: float, sol: FlowSolution, x: np.ndarray, h: np.ndarray, slices: Slices,
-                x_c16: float) -> dict:
-    """One load step of the results file (the flow part; the coupling adds its own keys)."""
-    h_c, x_c = constriction_height(x, h)
-    return {
-        "Pe": Pe, "Ps": Ps, "Q": total_flux(sol, slices),
-        "P_c0": sensor_pressure(sol, slices, 0.0), "P_c16": sensor_pressure(sol, slices, x_c16),
-        "A_c": constriction_area_slices(h_c, slices), "h_c": h_c.tolist(), "x_c": x_c.tolist(),
-        "z": slices.z.tolist(),
-        "flow": [{"x": sol.x.tolist(), "p": sol.p[k].tolist(), "h": h[k].tolist(), "q": float(sol.q[k]),
-                  "tau_lower": sol.tau_lower[k].tolist(), "tau_upper": sol.tau_upper[k].tolist(),
-                  "separation_x": sol.separation_x[k] if sol.separation_x else [],
-                  "reattachment_x": sol.reattachment_x[k] if sol.reattachment_x else []}
-                 for k in range(slices.count)],
-        "fluid_marches": sol.marches,
-    }

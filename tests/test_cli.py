@@ -5,11 +5,11 @@ import sys
 
 import pytest
 
-from monolithic_fsi.cli import main
+from monolithic_fsi.commands import main
 
 
 def run_cli(*args):
-    proc = subprocess.run([sys.executable, "-m", "monolithic_fsi.cli", *args], capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-m", "monolithic_fsi", *args], capture_output=True, text=True)
     return proc.returncode, proc.stdout, proc.stderr
 
 
@@ -68,10 +68,10 @@ def test_rigid_rnsp_scene_solves_the_flow_only(tmp_path):
     # a rigid wall assembles no finite elements: the structure module is never imported
     script = (
         "import sys, json\n"
-        "from monolithic_fsi.cli import main\n"
+        "from monolithic_fsi.commands import main\n"
         f"code = main(['run', '-q', '--set', 'wall.model=rigid', '--set', 'loading.steps=3', '--output-dir', r'{tmp_path}'])\n"
         "assert code == 0\n"
-        "print(json.dumps({'structure': 'monolithic_fsi.structure' in sys.modules, 'skfem': 'skfem' in sys.modules}))\n")
+        "print(json.dumps({'structure': 'monolithic_fsi.wall.elasticity' in sys.modules, 'skfem': 'skfem' in sys.modules}))\n")
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout.strip().splitlines()[-1]) == {"structure": False, "skfem": False}

@@ -12,8 +12,9 @@ import json
 import numpy as np
 import pytest
 
-from monolithic_fsi.cli import main
-from monolithic_fsi.compare import compare_methods
+from monolithic_fsi.commands import main
+from monolithic_fsi.build import build
+from monolithic_fsi.studies.compare import compare_methods
 from monolithic_fsi.errors import SolverError
 from monolithic_fsi.run import run_scene
 from monolithic_fsi.scene import load_scene
@@ -38,7 +39,7 @@ def test_every_method_converges_to_the_same_curves(comparison):
         if run.label == "segregated":
             continue
         assert run.steps is not None, f"{run.label} failed: {run.error}"
-        assert all(s["converged"] for s in run.steps), run.label
+        assert all(s.converged for s in run.steps), run.label
         assert np.max(np.abs(run.A_c - ref.A_c)) < tol_A, run.label
         assert np.max(np.abs(run.P_c0 - ref.P_c0)) < tol_P, run.label
 
@@ -48,7 +49,7 @@ def test_papers_segregated_scheme_matches_the_tight_solution_to_a_stated_error(c
     # the curves stay within 0.1 mm^2 of A_c and 2 Pa of P_c^0 of the tight solution.
     scene, ref, runs = comparison
     seg = next(r for r in runs if r.label == "segregated")
-    assert [s["iterations"] for s in seg.steps][1:] == [min(6, s["iterations"]) for s in seg.steps][1:]
+    assert [s.iterations for s in seg.steps][1:] == [min(6, s.iterations) for s in seg.steps][1:]
     assert np.max(np.abs(seg.A_c - ref.A_c)) < 0.1e-6
     assert np.max(np.abs(seg.P_c0 - ref.P_c0)) < 2.0
 
@@ -60,8 +61,8 @@ def test_closure_and_physics_of_the_coupled_curves(comparison):
     assert A0 < scene.geometry.duct_width * scene.geometry.h_c0
     # the Venturi suction closes the duct further as Pe rises (to the maximum of the ramp)
     assert np.min(ref.A_c) < A0
-    assert all(np.isfinite(s["Q"]) and s["Q"] >= 0 for s in ref.steps)
-    Q = np.array([s["Q"] for s in ref.steps])
+    assert all(np.isfinite(s.Q) and s.Q >= 0 for s in ref.steps)
+    Q = ref.result.curve("Q")
     assert np.all(np.diff(Q) > 0)  # more inlet pressure, more flow
 
 
@@ -79,8 +80,7 @@ def test_a_method_that_cannot_converge_fails_clearly_and_keeps_the_solved_steps(
 
 def test_run_json_has_the_coupled_keys(tmp_path):
     scene = load_scene(None, COARSE + ["loading.steps=3", "loading.Pe_max=400"])
-    res = run_scene(scene)
-    res.pop("_wall_writer")
+    res = run_scene(scene).to_dict()
     step = res["steps"][-1]
     for key in ("Pe", "Ps", "Q", "P_c0", "P_c16", "A_c", "iterations", "fluid_marches", "residual", "converged",
                 "reason", "h_c", "z", "flow"):
@@ -103,36 +103,40 @@ def test_fewest_marches_with_the_model_preconditioned_monolithic_system(comparis
         assert err(best) <= err(seg), q
 
 
-def test_on_a_soft_replica_picard_breaks_down_where_anderson_converges():
-    # E = 0.5 MPa (a third of the latex's), no load-step cuts: at load step 3 the unrelaxed
-    # Picard pass of the paper's scheme (and of SNES nrichardson) lands on a constriction whose
-    # flow RNSP cannot solve (the march and its global Newton fail); PETSc's Anderson converges
-    # at every load step (measured: 783 marches; IQN-ILS here needs one cut of load step 3)
+def test_on_a_soft_replica_picard_fails_where_anderson_converges():
+    # E = 0.5 MPa (a third of the latex's), no load-step cuts. The loop gain of the coupling is
+    # rho = 0.67 there (docs/coupling.md): Picard removes a third of the error per pass, so it cannot
+    # reach cv in the paper's it = 6 passes. The paper's scheme accepts its steps at the cap, their
+    # error bounded by what the reported residual of the accepted state allows,
+    # |dA_c| <= W (max|R| + cv) / (1 - rho), and above what a converged step allows; SNES
+    # nrichardson (Picard without the cap) lands at load step 3 on a constriction whose flow RNSP
+    # cannot solve; PETSc's Anderson converges at every load step.
     from dataclasses import replace
 
-    from monolithic_fsi.compare import fresh_problem
-    from monolithic_fsi.coupling.driver import build_coupled, settings_of, solve_ramp
-    from monolithic_fsi.coupling.problem import LoadStep
+    from monolithic_fsi.coupling.ramp import solve_ramp
+    from monolithic_fsi.run import solve
 
     scene = load_scene(None, ["wall.E=5e5", "coupling.max_cuts=0"])
-    template, _ = build_coupled(scene)
-    steps = [LoadStep(Pe, scene.outlet_pressure(Pe), scene.loading.P_ext) for Pe in scene.ramp()]
-    for method in ("segregated", "nrichardson"):
-        with pytest.raises(SolverError) as err:
-            solve_ramp(fresh_problem(template), steps, replace(settings_of(scene), method=method))
-        assert "load step 3" in str(err.value) and err.value.reason and err.value.history
-        assert len(err.value.partial) == 2
-    records = solve_ramp(fresh_problem(template), steps, replace(settings_of(scene), method="anderson"))
-    assert all(r.outcome.converged and r.cuts == 0 for r in records)
+    models = build(scene)
+    rho, W, cv = 0.67, scene.geometry.duct_width, scene.coupling.cv
+    with pytest.raises(SolverError) as err:
+        solve_ramp(models.problem.fresh(), scene.load_steps(), replace(scene.coupling, method="nrichardson"))
+    assert "load step 3" in str(err.value) and err.value.reason and err.value.history
+    assert len(err.value.partial) == 2
+    ref = solve(replace(models, problem=models.problem.fresh()), coupling=replace(scene.coupling, method="anderson"))
+    assert all(s.converged and s.load_cuts == 0 for s in ref.steps)
+    seg = solve(replace(models, problem=models.problem.fresh()))
+    assert sum(not s.converged for s in seg.steps) >= 5
+    dA = np.abs(seg.curve("A_c") - ref.curve("A_c"))
+    assert np.all(dA <= W * (seg.curve("residual") + cv) / (1 - rho))
+    assert dA.max() > W * cv / (1 - rho)
 
 
 def test_fe_wall_response_columns_are_its_responses_to_unit_pressures():
-    from monolithic_fsi.coupling.driver import build_coupled
-
-    problem, _ = build_coupled(load_scene(None, ["wall.n_circ=6", "wall.n_axial=4", "flow.nx=60", "flow.ny=30"]))
+    problem = build(load_scene(None, ["wall.n_circ=6", "wall.n_axial=4", "flow.nx=60", "flow.ny=30"])).problem
     wall = problem.wall
-    shape = wall.gap(wall.rest(0.0), check=False).shape
-    cols = wall.loaded_columns(shape)
+    shape = wall.pressure_shape
+    cols = wall.loaded_columns()
     inside = np.nonzero(np.abs(problem.x) < scene_window_a())[0]
     stations = np.divmod(cols, shape[1])[1]  # the window, and the neighbours its loads interpolate from
     assert stations.min() >= inside[0] - 1 and stations.max() <= inside[-1] + 1
@@ -152,10 +156,9 @@ def scene_window_a() -> float:
 def test_slices_beyond_a_narrow_window_run_over_the_rigid_support():
     # b = 7 mm < 7.2 mm, the centre of the outer slices of a 5-slice 18 mm duct: their gap is the
     # undeformed one whatever the wall does, the inner slices' gap moves
-    from monolithic_fsi.coupling.driver import build_coupled
-
-    problem, slices = build_coupled(load_scene(None, ["geometry.window_b=0.007", "wall.n_circ=6", "wall.n_axial=4",
-                                                      "flow.nx=60", "flow.ny=30"]))
+    models = build(load_scene(None, ["geometry.window_b=0.007", "wall.n_circ=6", "wall.n_axial=4",
+                                     "flow.nx=60", "flow.ny=30"]))
+    problem, slices = models.problem, models.slices
     assert np.all(np.abs(slices.z[[0, -1]]) > 0.007)
     d = problem.rest(700.0)
     h = problem.wall.gap(d)

@@ -13,8 +13,9 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from monolithic_fsi.coupling.driver import MethodSettings, solve_ramp
-from monolithic_fsi.coupling.interface import SpringWall
+from monolithic_fsi.coupling.ramp import solve_ramp
+from monolithic_fsi.coupling.settings import CouplingSettings
+from monolithic_fsi.wall.spring import SpringWall
 from monolithic_fsi.coupling.problem import CoupledProblem, LoadStep
 from monolithic_fsi.errors import SolverError
 from monolithic_fsi.fluid.base import Fluid
@@ -42,7 +43,7 @@ def exact_flux(k: float) -> float:
 def make_problem(k: float, nx: int = 401) -> CoupledProblem:
     x = np.linspace(0.0, L, nx)
     wall = SpringWall(x, h_rest(x)[None, :], k)
-    return CoupledProblem(Bernoulli(OIL, viscous=True, nx=nx), wall, x, h_floor=1e-7)
+    return CoupledProblem(Bernoulli(OIL, viscous=True, nx=nx), wall, h_floor=1e-7)
 
 
 ALL = ["segregated", "aitken", "nrichardson", "anderson", "ngmres", "qn", "newtonls", "newtontr", "monolithic"]
@@ -52,7 +53,7 @@ ALL = ["segregated", "aitken", "nrichardson", "anderson", "ngmres", "qn", "newto
 def test_every_method_reaches_the_exact_equilibrium(method):
     k = 1.5e4  # 0.5-1.3 mm of deflection: a strongly coupled case
     pb = make_problem(k)
-    settings = MethodSettings(method=method, cv=1e-11, iterations=80, max_iterations=80)
+    settings = CouplingSettings(method=method, cv=1e-11, iterations=80, max_iterations=80)
     rec = solve_ramp(pb, [LoadStep(P_IN, P_OUT, P_EXT)], settings)[0]
     assert rec.outcome.converged, rec.outcome.reason
     assert rec.outcome.residual < 1e-11
@@ -63,21 +64,29 @@ def test_every_method_reaches_the_exact_equilibrium(method):
 
 
 def test_segregated_scheme_is_the_papers_loop():
-    # it iterations at most, stopped early below cv; accepted unconverged at the cap, like the paper
+    # it passes at most, stopped early below cv; accepted unconverged at the cap, like the paper; the
+    # flow and the residual reported are those of the accepted displacement (one more evaluation)
     pb = make_problem(1.5e4)
-    rec = solve_ramp(pb, [LoadStep(P_IN, P_OUT, P_EXT)], MethodSettings(method="segregated", cv=1e-30,
-                                                                        iterations=6))[0]
-    assert rec.outcome.iterations == 6 and rec.G_calls == 6 and not rec.outcome.converged
+    step = LoadStep(P_IN, P_OUT, P_EXT)
+    rec = solve_ramp(pb, [step], CouplingSettings(method="segregated", cv=1e-30, iterations=6))[0]
+    assert rec.outcome.iterations == 6 and rec.G_calls == 7 and not rec.outcome.converged
     assert "it = 6" in rec.outcome.reason
+    d = rec.outcome.d
+    check = make_problem(1.5e4)
+    R = check.residual(d, step)
+    assert rec.outcome.residual == pytest.approx(np.max(np.abs(R)), rel=1e-12)
+    np.testing.assert_allclose(rec.outcome.flow.p, check.last_flow.p, rtol=1e-12)
+    # Picard contracts here: the accepted displacement is closer to the solution than the last iterate
+    assert rec.outcome.residual < rec.outcome.history[-2]
 
 
 def test_gap_closure_is_reported_naming_the_load_step():
     # water pressure pushes the wall onto the plate: h0 - P_ext/k < 0
     x = np.linspace(0.0, L, 101)
-    pb = CoupledProblem(Bernoulli(OIL, viscous=True, nx=101), SpringWall(x, np.full((1, 101), H0), 1e5), x)
+    pb = CoupledProblem(Bernoulli(OIL, viscous=True, nx=101), SpringWall(x, np.full((1, 101), H0), 1e5))
     with pytest.raises(SolverError) as err:
         solve_ramp(pb, [LoadStep(0.0, 0.0, 50.0), LoadStep(10.0, 0.0, 150.0)],
-                   MethodSettings(method="anderson", cv=1e-10, max_cuts=1))
+                   CouplingSettings(method="anderson", cv=1e-10, max_cuts=1))
     assert "load step 2" in str(err.value) and "gap closed" in str(err.value)
     assert len(err.value.partial) == 1  # the first step was solved and is kept
 
@@ -95,37 +104,40 @@ def test_picard_stalls_where_anderson_converges():
     step = [LoadStep(400.0, 0.0, 0.0)]
     settings = dict(cv=1e-9, max_iterations=60, max_cuts=0)
     with pytest.raises(SolverError) as err:
-        solve_ramp(CoupledProblem(flow, SpringWall(x, h0, 5e5, mask=mask), x, h_floor=1e-6), step,
-                   MethodSettings(method="nrichardson", **settings))
+        solve_ramp(CoupledProblem(flow, SpringWall(x, h0, 5e5, mask=mask), h_floor=1e-6), step,
+                   CouplingSettings(method="nrichardson", **settings))
     assert "DIVERGED_MAX_IT" in str(err.value) and "load step 1" in str(err.value)
-    pb = CoupledProblem(flow, SpringWall(x, h0, 5e5, mask=mask), x, h_floor=1e-6)
-    rec = solve_ramp(pb, step, MethodSettings(method="anderson", **settings))[0]
+    pb = CoupledProblem(flow, SpringWall(x, h0, 5e5, mask=mask), h_floor=1e-6)
+    rec = solve_ramp(pb, step, CouplingSettings(method="anderson", **settings))[0]
     assert rec.outcome.converged and rec.outcome.iterations < 60
 
 
 def test_a_failed_extrapolation_is_solved_again_from_the_last_state():
     # the linear predictor can overshoot onto a geometry without a flow: the step is then solved
     # from the last accepted state (counted) before any cut; a closure is not retried
-    from monolithic_fsi.coupling.driver import _solve_predicted
+    from monolithic_fsi.coupling.predictors import predictor
+    from monolithic_fsi.coupling.ramp import solve_predicted
     from monolithic_fsi.errors import GapClosedError
 
     pb = make_problem(1.5e4)
     history = [(0.0, np.zeros(3)), (10.0, np.ones(3))]
     starts = []
 
-    def solve(problem, step, d0):
-        starts.append(d0.copy())
-        if len(starts) == 1:
-            raise SolverError("no flow on the extrapolated geometry", reason="march")
-        return "solved"
+    class Solver:
+        def solve_step(self, problem, step, d0):
+            starts.append(d0.copy())
+            if len(starts) == 1:
+                raise SolverError("no flow on the extrapolated geometry", reason="march")
+            return "solved"
 
-    assert _solve_predicted(pb, LoadStep(20.0, 0.0, 0.0), solve, history, "linear") == "solved"
+    assert solve_predicted(pb, LoadStep(20.0, 0.0, 0.0), Solver(), history, predictor("linear")) == "solved"
     np.testing.assert_allclose(starts[0], 2.0)  # the extrapolation, then the last state
     np.testing.assert_allclose(starts[1], 1.0)
     assert pb.counters.predictor_fallbacks == 1
 
-    def closes(problem, step, d0):
-        raise GapClosedError("closed", reason="gap closed")
+    class Closes:
+        def solve_step(self, problem, step, d0):
+            raise GapClosedError("closed", reason="gap closed")
 
     with pytest.raises(GapClosedError):
-        _solve_predicted(pb, LoadStep(20.0, 0.0, 0.0), closes, history, "linear")
+        solve_predicted(pb, LoadStep(20.0, 0.0, 0.0), Closes(), history, predictor("linear"))

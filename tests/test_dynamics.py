@@ -1,4 +1,4 @@
-"""Wall dynamics (monolithic_fsi/dynamics.py): the IDA wrapper on an oscillator with a known
+"""Wall dynamics (monolithic_fsi/dynamics/): the IDA wrapper on an oscillator with a known
 solution, the modal analysis on a clamped plate against the classical value, the quasi-static
 limit of a slow ramp, and the agreement of the linear stability with the time integration."""
 import math
@@ -6,10 +6,13 @@ import math
 import numpy as np
 import pytest
 
-from monolithic_fsi.dynamics import (Dynamics, build_reduced, compute_modes, flux_corrected_pressure,
-                                     integrate_second_order, mass_matrix, panel_added_mass, resample,
-                                     run_dynamic, stability_curve)
+from monolithic_fsi.dynamics.ida import integrate_second_order, resample
+from monolithic_fsi.dynamics.modal import compute_modes, mass_matrix, panel_added_mass
+from monolithic_fsi.dynamics.reduced import flux_corrected_pressure
+from monolithic_fsi.dynamics.run import build_reduced, run_dynamic
+from monolithic_fsi.dynamics.stability import find_onset, stability_curve
 from monolithic_fsi.errors import InputError
+from monolithic_fsi.scene import Dynamics
 
 
 # ---------------------------------------------------------------------------------- SDOF oscillator
@@ -57,8 +60,8 @@ def test_sdof_state_dependent_force_and_jacobian():
 def test_clamped_square_plate_first_frequency():
     """Nearly flat (R = 50 m) clamped square plate, hex2: omega_1 = 35.99 / L^2 sqrt(D / (rho h))
     (Leissa 1969, clamped square plate, lambda^2 = 35.985)."""
-    from monolithic_fsi.mesh import ShellMeshSpec, shell_mesh
-    from monolithic_fsi.structure import Material, WallModel
+    from monolithic_fsi.wall.elasticity import Material, WallModel
+    from monolithic_fsi.wall.mesh import ShellMeshSpec, shell_mesh
 
     L, h, E, nu, rho, R = 0.04, 1e-3, 1e6, 0.3, 1000.0, 50.0
     spec = ShellMeshSpec(R_outer=R, thickness=h, a=R * math.sin(L / 2 / R), b=L / 2, y_axis=R, n_circ=10,
@@ -79,10 +82,11 @@ def test_clamped_square_plate_first_frequency():
 
 
 def test_ritz_augmentation_makes_the_static_response_exact():
-    from monolithic_fsi.mesh import ShellMeshSpec, shell_mesh
-    from monolithic_fsi.structure import Material, WallModel
+    from helpers import paper_mesh_spec
+    from monolithic_fsi.wall.elasticity import Material, WallModel
+    from monolithic_fsi.wall.mesh import shell_mesh
 
-    model = WallModel(shell_mesh(ShellMeshSpec(n_circ=6, n_axial=4)), Material(1.68e6, 0.499), element="q2q1")
+    model = WallModel(shell_mesh(paper_mesh_spec(n_circ=6, n_axial=4)), Material(1.68e6, 0.499), element="q2q1")
     F = model.pressure_load("outer", np.linspace(0, 1, model.quadrature_points("outer").shape[1]) * 100.0)
     M = mass_matrix(model.basis, 950.0)
     exact = model.solve(F)
@@ -98,7 +102,7 @@ def test_ritz_augmentation_makes_the_static_response_exact():
 
 def test_panel_added_mass_and_input_errors():
     assert panel_added_mass(1000.0, 0.012, 0.009) == pytest.approx(1000 / (math.pi * math.hypot(1 / 0.024, 1 / 0.018)))
-    from monolithic_fsi.dynamics import check_dynamics
+    from monolithic_fsi.scene import check_dynamics
 
     with pytest.raises(InputError, match="table_t"):
         check_dynamics(Dynamics(inlet="table", table_t=[0.0, 1.0], table_Pe=[0.0]))
@@ -132,28 +136,28 @@ def cheap_reduced():
 def test_slow_ramp_converges_to_the_coupled_quasi_static_curve(cheap_reduced):
     """A slow ramp (8 s to 400 Pa, heavily damped so that it stays below the onset) follows the
     quasi-static curve of the full FE coupled solve."""
-    from monolithic_fsi.coupling.driver import MethodSettings, solve_ramp
-    from monolithic_fsi.coupling.problem import LoadStep
+    from monolithic_fsi.coupling.ramp import solve_ramp
+    from monolithic_fsi.coupling.settings import CouplingSettings
 
     scene, dyn, red, _ = cheap_reduced
     curve = stability_curve(red, [0.0, 100.0, 200.0, 300.0, 400.0])
-    assert all(r["max_real"] < 0 for r in curve["curve"])  # stable: a quasi-static limit exists
+    assert all(r.max_real < 0 for r in curve)  # stable: a quasi-static limit exists
     res = run_dynamic(scene, dyn=dyn, red=red)
-    samples = {round(s["Pe"], 6): s["A_c"] for s in res["samples"]}
-    steps = [LoadStep(Pe, scene.outlet_pressure(Pe), scene.loading.P_ext) for Pe in (0.0, 100.0, 200.0, 300.0, 400.0)]
-    recs = solve_ramp(red.problem, steps, MethodSettings(method="anderson", cv=1e-10, max_iterations=100))
+    samples = {round(s.Pe, 6): s.A_c for s in res.samples}
+    steps = scene.load_steps([0.0, 100.0, 200.0, 300.0, 400.0])
+    recs = solve_ramp(red.problem, steps, CouplingSettings(method="anderson", cv=1e-10, max_iterations=100))
     A_qs = [red.problem.wall.area(r.outcome.d) for r in recs]
     dA = A_qs[0] - min(A_qs)
     assert dA > 1e-6  # the flow closes the duct by more than 1 mm^2
-    for st, A, row in zip(steps, A_qs, curve["curve"]):
-        print(f"Pe = {st.Pe:5.1f} Pa: A_c full FE {A * 1e6:.4f}, modal equilibrium {row['A_c'] * 1e6:.4f}, "
+    for st, A, row in zip(steps, A_qs, curve):
+        print(f"Pe = {st.Pe:5.1f} Pa: A_c full FE {A * 1e6:.4f}, modal equilibrium {row.A_c * 1e6:.4f}, "
               f"slow ramp {samples[st.Pe] * 1e6:.4f} mm^2 (dA = {dA * 1e6:.3f} mm^2)")
         # measured: modal (6 modes + Ritz vectors) vs full FE within 1.5 % of dA (truncation); the slow ramp
         # within 0.1 % of dA of the modal equilibrium (the quasi-static limit of the same reduced model)
-        assert abs(row["A_c"] - A) < 0.025 * dA
-        assert abs(samples[st.Pe] - row["A_c"]) < 0.002 * dA, (st.Pe, samples[st.Pe], row["A_c"])
+        assert abs(row.A_c - A) < 0.025 * dA
+        assert abs(samples[st.Pe] - row.A_c) < 0.002 * dA, (st.Pe, samples[st.Pe], row.A_c)
         assert abs(samples[st.Pe] - A) < 0.03 * dA
-    assert res["ida"]["steps"] > 0 and res["ida"]["flow_solves"] > 0
+    assert res.ida["steps"] > 0 and res.ida["flow_solves"] > 0
 
 
 def test_onset_consistency_growth_rates(cheap_reduced):
@@ -165,10 +169,9 @@ def test_onset_consistency_growth_rates(cheap_reduced):
     dyn = Dynamics(**{**dyn0.__dict__, "zeta": 0.02})
     red.dyn, red.Cq = dyn, red.basis.damping(dyn)
     try:
-        curve = stability_curve(red, np.linspace(0, 400, 9))
-        onset = curve["onset"]
-        assert onset is not None and onset["kind"] == "flutter"
-        for Pe in (0.5 * onset["Pe"], min(onset["Pe"] + 150.0, 400.0)):
+        onset = find_onset(stability_curve(red, np.linspace(0, 400, 9)))
+        assert onset is not None and onset.kind == "flutter"
+        for Pe in (0.5 * onset.Pe, min(onset.Pe + 150.0, 400.0)):
             q, _ = red.equilibrium(Pe)
             lam, _, _ = red.eigenvalues(q, Pe)
             J = red.jacobian(q, 0 * q, Pe)
@@ -185,27 +188,19 @@ def test_onset_consistency_growth_rates(cheap_reduced):
 
 
 # ---------------------------------------------------------------------------------- CLI
-def test_cli_subcommands_stability_and_dynamic(tmp_path, monkeypatch, capsys):
-    import argparse
+def test_cli_subcommands_stability_and_dynamic(tmp_path, capsys):
+    from monolithic_fsi.commands import main
 
-    import monolithic_fsi.dynamics as dm
-
-    monkeypatch.setattr(dm, "dynamics_of", lambda scene: Dynamics(modes=3, ritz_loads=1, stability_points=3,
-                                                                   t_end=0.05, t_ramp=0.05, sample_dt=0.025,
-                                                                   rtol=1e-4, zeta=0.5, vtu_every=1))
-    parser = argparse.ArgumentParser()
-    sub = parser.add_subparsers(dest="command", required=True)
-    dm.register_stability(sub)
-    dm.register_dynamic(sub)
     common = ["replica", "--set", 'flow.model="bernoulli_poiseuille"', "--set", "flow.nx=60", "--set", "wall.n_circ=6",
               "--set", "wall.n_axial=4", "--set", "loading.Pe_max=100", "--output-dir", str(tmp_path), "-q"]
-    args = parser.parse_args(["stability", *common])
-    assert args.func(args, []) == 0
+    for key, value in dict(modes=3, ritz_loads=1, stability_points=3, t_end=0.05, t_ramp=0.05, sample_dt=0.025,
+                           rtol=1e-4, zeta=0.5, vtu_every=1).items():
+        common += ["--set", f"dynamics.{key}={value}"]
+    assert main(["stability", *common]) == 0
     out = capsys.readouterr().out
     assert "onset:" in out and "max Re" in out
     assert (tmp_path / "replica_stability.json").is_file() and (tmp_path / "replica_stability.png").is_file()
-    args = parser.parse_args(["dynamic", *common])
-    assert args.func(args, []) == 0
+    assert main(["dynamic", *common]) == 0
     assert "IDA steps" in capsys.readouterr().out
     for name in ("replica_dynamic.json", "replica_dynamic.csv", "replica_dynamic.png", "replica_dynamic.pvd",
                  "replica_dynamic_0000.vtu"):
@@ -220,10 +215,10 @@ def test_cli_subcommands_stability_and_dynamic(tmp_path, monkeypatch, capsys):
 def test_default_scene_onset():
     """The default scene (RNSP, q2q1, 16 modes + Ritz, zeta = 0.05): onset near 125 Pa
     (docs/dynamics.md), flutter near 39 Hz."""
-    from monolithic_fsi.dynamics import run_stability
+    from monolithic_fsi.dynamics.run import run_stability
     from monolithic_fsi.scene import load_scene
 
     res = run_stability(load_scene(None, []), dyn=Dynamics(stability_points=9))
-    on = res["onset"]
-    assert on is not None and on["kind"] == "flutter"
-    assert 100.0 < on["Pe"] < 200.0 and 35.0 < on["freq_Hz"] < 42.0
+    on = res.onset
+    assert on is not None and on.kind == "flutter"
+    assert 100.0 < on.Pe < 200.0 and 35.0 < on.freq_Hz < 42.0

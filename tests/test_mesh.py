@@ -1,4 +1,4 @@
-"""Mesh generation, checks and file round trips (monolithic_fsi.mesh)."""
+"""Mesh generation, checks and file round trips (monolithic_fsi.wall.mesh)."""
 from __future__ import annotations
 
 import meshio
@@ -7,9 +7,8 @@ import pytest
 from skfem import MeshHex
 
 from monolithic_fsi.errors import InputError
-from monolithic_fsi.mesh import (HC0, R_OUTER, THICKNESS, WINDOW_A, WINDOW_B, ShellMeshSpec,
-                                 check_mesh, corner_jacobians_vtk, paper_mesh_spec, read_mesh,
-                                 shell_mesh, skfem_cells_to_vtk, write_mesh)
+from helpers import HC0, R_OUTER, THICKNESS, WINDOW_A, WINDOW_B, paper_mesh_spec
+from monolithic_fsi.wall.mesh import check_mesh, corner_jacobians, read_mesh, shell_mesh, write_mesh
 
 
 def test_paper_mesh_counts_and_tags():
@@ -39,8 +38,8 @@ def test_geometry_on_cylinder():
 
 
 def test_jacobians_positive_and_ring():
-    m = shell_mesh(ShellMeshSpec(full_ring=True, n_circ=12, n_axial=2, n_thick=2, b=1e-3))
-    s = corner_jacobians_vtk(m.p.T, skfem_cells_to_vtk(m.t))
+    m = shell_mesh(paper_mesh_spec(full_ring=True, n_circ=12, n_axial=2, n_thick=2, b=1e-3))
+    s = corner_jacobians(m)
     assert s.min() > 0.9
     assert "clamped" not in m.boundaries and len(m.boundaries["inner"]) == 24
     check_mesh(m, required=("inner", "outer", "end_zmin", "end_zmax"))
@@ -50,7 +49,7 @@ def test_jacobians_positive_and_ring():
 
 def test_unit_cube_reference_corners():
     c = MeshHex()
-    assert np.allclose(corner_jacobians_vtk(c.p.T, skfem_cells_to_vtk(c.t)), 1.0)
+    assert np.allclose(corner_jacobians(c), 1.0)
 
 
 def test_inverted_element_rejected():
@@ -107,8 +106,10 @@ def test_read_rejects_tets_and_missing_file(tmp_path):
 
 def test_read_rejects_inverted_file(tmp_path):
     m = shell_mesh(paper_mesh_spec())
-    cells = skfem_cells_to_vtk(m.t)
-    cells[5] = cells[5][[4, 5, 6, 7, 0, 1, 2, 3]]  # flip element 5 upside down
-    meshio.write(tmp_path / "inv.vtu", meshio.Mesh(m.p.T, [("hexahedron", cells)]))
+    write_mesh(tmp_path / "ok.vtu", m)
+    good = meshio.read(tmp_path / "ok.vtu")
+    cells = good.cells[0].data.copy()
+    cells[5] = cells[5][[4, 5, 6, 7, 0, 1, 2, 3]]  # flip element 5 upside down (VTK node order)
+    meshio.write(tmp_path / "inv.vtu", meshio.Mesh(good.points, [("hexahedron", cells)]))
     with pytest.raises(InputError, match="element 5 is inverted"):
         read_mesh(tmp_path / "inv.vtu")

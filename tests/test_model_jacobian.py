@@ -3,11 +3,11 @@ Newton's quadratic convergence when the model is the flow itself."""
 import numpy as np
 import pytest
 
-from monolithic_fsi.coupling.interface import SpringWall
-from monolithic_fsi.coupling.model_jacobian import gap_compliance, model_sensitivity, recovery_flow, recovery_of
+from monolithic_fsi.wall.spring import SpringWall
 from monolithic_fsi.coupling.problem import CoupledProblem, LoadStep
 from monolithic_fsi.fluid.base import Fluid
 from monolithic_fsi.fluid.bernoulli import Bernoulli
+from monolithic_fsi.fluid.recovery import model_sensitivity, recovery_flow, recovery_of
 
 AIR = Fluid()
 X = np.linspace(-0.015, 0.016, 201)
@@ -54,7 +54,7 @@ def test_model_sensitivity_matches_a_central_difference():
     h = throat()[0]
     step = LoadStep(Pe=400.0, Ps=0.0, P_ext=0.0)
     j = np.array([40, 90, 150])  # upstream, near the throat, downstream (not the minimum itself)
-    S, g = model_sensitivity(X, h, step, AIR, 0.5, j)
+    S, g = model_sensitivity(X, h, step.Pe, step.Ps, AIR, 0.5, j)
     for col, i in enumerate(j):
         e = np.zeros_like(h)
         e[i] = 1e-8
@@ -68,8 +68,8 @@ def test_gap_compliance_of_local_springs_is_their_flexibility():
     k = 2e5
     mask = np.where(np.abs(X) < 5e-3, 1.0, 0.0)
     wall = SpringWall(X, throat(), k, mask=mask)
-    cols = wall.loaded_columns(throat().shape)
-    M, rows = gap_compliance(wall, wall.rest(0.0), cols, throat().shape)
+    cols = wall.loaded_columns()
+    M, rows = wall.gap_compliance(0.0)
     assert np.array_equal(rows, cols)  # only the stations on springs move
     assert np.allclose(M, np.eye(cols.size) / k, rtol=1e-6, atol=1e-12 / k)
 
@@ -87,7 +87,7 @@ def test_model_newton_converges_quadratically_when_the_model_is_the_flow():
     step = LoadStep(P_IN, P_OUT, P_EXT)
 
     def problem():
-        return CoupledProblem(Bernoulli(OIL, viscous=True, nx=401), SpringWall(x, h_rest(x)[None, :], k), x,
+        return CoupledProblem(Bernoulli(OIL, viscous=True, nx=401), SpringWall(x, h_rest(x)[None, :], k),
                               h_floor=1e-7)
 
     pb = problem()
@@ -111,7 +111,7 @@ def test_the_model_is_not_trusted_for_a_step_that_starts_far_from_its_solution()
     from monolithic_fsi.coupling.model_jacobian import ModelJacobian
 
     wall = SpringWall(X, throat(), 2e5)
-    pb = CoupledProblem(Bernoulli(AIR), wall, X)
+    pb = CoupledProblem(Bernoulli(AIR), wall)
     jac = ModelJacobian(pb, AIR)
     d = np.zeros(X.size)
     h = throat()[0]

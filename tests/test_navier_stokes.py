@@ -8,8 +8,14 @@ import pytest
 
 from monolithic_fsi.errors import InputError, SolverError
 from monolithic_fsi.fluid.base import Fluid
-from monolithic_fsi.fluid.navier_stokes import (NavierStokesModel, replica_gap,
+from monolithic_fsi.geometry import replica_gap as _replica_gap
+from monolithic_fsi.fluid.navier_stokes import (NavierStokesModel,
                                                 solve_navier_stokes)
+
+
+def replica_gap(x):
+    """The undeformed gap of the replica slice (h_c0 = 1.84 mm, R = 24.5 mm), m."""
+    return _replica_gap(x, 1.84e-3, 24.5e-3)
 
 AIR = Fluid(1.2, 1.5e-5)
 X_REPLICA = np.linspace(-15e-3, 16e-3, 311)

@@ -1,7 +1,8 @@
 """IQN-ILS on linear fixed points, where its behaviour is known exactly."""
 import numpy as np
 
-from monolithic_fsi.coupling.quasi_newton import IQNILS
+from monolithic_fsi.coupling.criteria import ResidualTest
+from monolithic_fsi.coupling.iqnils import IQNILS
 
 
 def linear_map(n=12, seed=0, spectral_radius=1.5):
@@ -18,7 +19,7 @@ def test_converges_in_at_most_n_plus_2_evaluations_where_picard_diverges():
     A = linear_map(n)
     b = np.ones(n)
     exact = np.linalg.solve(np.eye(n) - A, b)
-    qn = IQNILS(cv=1e-10, max_it=40, reuse=0)
+    qn = IQNILS(ResidualTest(1e-10), max_it=40, reuse=0)
     x, r, ok, k, hist = qn.solve(lambda x: A @ x + b, np.zeros(n))
     assert ok and k <= n + 2
     np.testing.assert_allclose(x, exact, atol=1e-9)
@@ -28,8 +29,8 @@ def test_reuse_of_the_previous_load_step_saves_evaluations():
     n = 12
     A = linear_map(n, spectral_radius=0.9)
     b = np.ones(n)
-    fresh = IQNILS(cv=1e-10, max_it=60, reuse=0)
-    reusing = IQNILS(cv=1e-10, max_it=60, reuse=1)
+    fresh = IQNILS(ResidualTest(1e-10), max_it=60, reuse=0)
+    reusing = IQNILS(ResidualTest(1e-10), max_it=60, reuse=1)
     for qn in (fresh, reusing):
         qn.solve(lambda x: A @ x + b, np.zeros(n))  # first load step
     # second load step: same Jacobian, new load; the reused model already knows A
@@ -52,7 +53,7 @@ def test_a_failed_evaluation_is_retried_closer_to_the_best_iterate():
             raise SolverError("no flow on this geometry", reason="march")
         return 2.0 + 4.5 * (x - 2.0)  # from 0 the first (Picard) step jumps to -7
 
-    qn = IQNILS(cv=1e-10, max_it=30, reuse=0, omega0=1.0)
+    qn = IQNILS(ResidualTest(1e-10), max_it=30, reuse=0, omega0=1.0)
     x, r, ok, k, hist = qn.solve(H, np.zeros(1))
     assert ok and abs(x[0] - 2.0) < 1e-9 and qn.backtracks >= 1
 
@@ -60,4 +61,4 @@ def test_a_failed_evaluation_is_retried_closer_to_the_best_iterate():
         raise GapClosedError("closed", reason="gap closed")
 
     with pytest.raises(GapClosedError):  # a closure is not retried: it is the caller's to cut
-        IQNILS(cv=1e-10, max_it=5).solve(closed, np.zeros(1))
+        IQNILS(ResidualTest(1e-10), max_it=5).solve(closed, np.zeros(1))

@@ -233,9 +233,10 @@ def test_auto_retries_the_march_with_a_stronger_peclet_limiter():
     assert np.all(np.isfinite(s.p))
 
 
-def test_return_field_and_shear_signs(model):
+def test_return_field_and_shear_signs():
+    model = RNSP(FL, nx=300, ny=80, x_cluster=2.0, y_cluster=1.5, return_field=True)
     x = model.stations(-15e-3, 16e-3)
-    s = model.solve_flux(x, replica(x), 0.02, return_field=True)
+    s = model.solve_flux(x, replica(x), 0.02)
     u = s.info["u"]
     assert u.shape == (1, x.size, model.ny)
     assert np.allclose(np.trapezoid(u[0], s.info["eta"], axis=1) * replica(x), 0.02, rtol=1e-12)

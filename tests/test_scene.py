@@ -5,8 +5,10 @@ import sys
 import pytest
 
 from monolithic_fsi.errors import InputError
+from monolithic_fsi.scene.parse import tomllib  # (tomli on Python 3.10)
+
 from monolithic_fsi.scene import (Scene, builtin_scene_path, load_scene, parse_override, reference_markdown,
-                                  scene_to_toml, tomllib, with_values)
+                                  scene_to_toml, with_values)
 
 
 def test_builtin_scene_file_matches_dataclass_defaults():

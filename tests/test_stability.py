@@ -1,137 +1,213 @@
-"""Numerical stability at the extremes (issue 7).
+"""Numerical stability at the extremes: every coupling method on every extreme case, each with its
+stated outcome.
 
-Every case either converges to a result that passes the physical checks, or ends with a clear,
-specific error (an InputError naming the key before anything is computed, or a SolverError /
-GapClosedError naming the load step and a reason): never NaN, never a silent wrong answer,
-never a hang. Hangs are excluded by construction: every iteration is bounded
-(coupling.max_iterations, coupling.max_cuts, the flow root find's own caps), no wall clock.
+Every (case, method) states what must happen (``EXPECT``):
 
-Physical checks on a converged ramp (``check_physics``):
-- every reported number (Pe, Ps, Q, P_c0, P_c16, A_c, h_c, residual) is finite;
-- A_c >= 0 and h_c > 0 on every slice;
-- the flux has the sign of Pe - Ps (zero when Pe = Ps: reversed flow when Pe < Ps);
-- along a ramp with a constant outlet, Q is non-decreasing in Pe (the flux limitation of a
-  collapsible tube is not reached on the replica: the closure is at most ~20 % of A_c);
-- the throat pressure lies below the larger of the two imposed pressures;
-- every method but the paper's segregated scheme reports converged steps with max |R| < cv;
-  the paper's scheme accepts its ``it`` iterations and must say so in the step's reason.
+* ``Converges()``: the ramp converges, the result passes the physical checks (``check_physics``),
+  and at every load step A_c agrees with the case's tight solution (the reference method at
+  cv / 1000) within what the step's own residual allows: the error of an accepted state d with
+  residual R = d - G(d) is d - d* = (I - G')^-1 R, so |dA_c| <= W (max|R| + max|R_ref|) / (1 - rho)
+  with rho = LOOP_GAIN bounding the loop gain of the coupling (its spectral radius; measured 0.41
+  on the default replica and 0.67 on a soft wall, docs/coupling.md). For every method but the
+  paper's scheme max|R| < cv; the paper's scheme reports the residual of the state it accepts.
+* ``Stops(step, kind, reason)``: a SolverError whose message names the load step ``step``, says
+  "gap closed" or "did not converge" (``kind``), and whose reason contains ``reason``; the steps
+  solved before it are finite.
+* ``Rejected(key)``: an InputError naming ``key`` before anything is computed.
+* ``Sensitive(step)``: the few pairs measured to flip between converging and stopping when the
+  replica's gap is summed in another order (a 1-ulp change): at Pe = +-3000 Pa the flow solver's
+  automatic fallback (march / global Newton, two discretizations) switches between iterates, the
+  fixed-point map jumps by about 3e-5 m, and whether a method reaches cv = 1e-6 m is decided by
+  round-off. Either outcome is accepted, each clean: converged with the physical checks, or stopped
+  at load step ``step`` (docs/stability.md).
+
+Never NaN, never a hang: no wall clock is used; every loop is bounded (coupling.max_iterations,
+coupling.max_cuts, the flow solvers' own caps). Any other exception escaping the solver fails.
 
 The base of every case is the default replica on a coarse RNSP grid (80 x 30, clustered), 3
-slices, 4 load steps, the default Q2-Q1 wall (15 x 10 x 1); each case changes one thing.
-The fast set (the default run) solves the cheaper cases with iqnils (the cheapest method) and a
-few with the paper's segregated scheme; the slow set (``-m slow``) runs all ten methods on every
-case, the finest grids included.
-
-``python tests/test_stability.py [case ...]`` prints the outcome table of docs/stability.md.
+slices, 4 load steps, the default Q2-Q1 wall (15 x 10 x 1); each case changes one thing. The fast
+set (the default run) is a few (case, method) pairs per case; the slow set (``-m slow``) is every
+other pair. ``python tests/test_stability.py [case ...]`` prints the outcome table of
+docs/stability.md.
 """
 from __future__ import annotations
 
 import sys
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pytest
 
-from monolithic_fsi.coupling.driver import METHODS, build_coupled, settings_of, solve_ramp, step_results
-from monolithic_fsi.coupling.problem import CoupledProblem, LoadStep
+from monolithic_fsi.build import build
+from monolithic_fsi.coupling.ramp import solve_ramp
+from monolithic_fsi.coupling.registry import method_names
 from monolithic_fsi.errors import GapClosedError, InputError, SolverError
+from monolithic_fsi.results import step_results
 from monolithic_fsi.scene import load_scene
 
+METHODS = method_names()
 BASE = ["flow.nx=80", "flow.ny=30", "geometry.slices=3", "loading.steps=4", "coupling.max_iterations=60"]
 SUCTION_BP = "flow.model='bernoulli_poiseuille'"
+LOOP_GAIN = 0.9  # bound of the loop gain's spectral radius on these cases (see the module docstring)
+# the tight solution: cv / REF_FACTOR = 1e-8 m, above the noise of the fixed-point map that the flux
+# root find's tolerance (flow.tol = 1e-6 of the drop) leaves, about 1e-9 m on the replica
+REF_FACTOR = 100.0
 
-# name -> (overrides on BASE, expectation, the methods of the fast set: () = all slow)
-# expectation: "ok" (must converge and pass the physics; for the methods outside the fast set a
-# clean SolverError naming the load step is accepted too), "closure" (must stop with a
-# message naming the load step; for the methods outside the fast set a clean no-convergence error
-# ahead of the closure is accepted too), "input" (InputError before computing),
-# "any" (either a clean converged result or a clean SolverError: both are acceptable outcomes).
-CASES: dict[str, tuple[list[str], str, tuple[str, ...]]] = {
-    "Pe = 0 exactly (1 step)": (["loading.Pe_max=0", "loading.steps=1"], "ok", ("segregated", "iqnils")),
-    "Pe = 0 exactly (ramp of 3 equal steps)": (["loading.Pe_max=0", "loading.steps=3"], "ok", ("iqnils",)),
-    "Pe to 3000 Pa": (["loading.Pe_max=3000", "loading.steps=6"], "any", ()),
-    "Pe < Ps (Ps = 500, Pe 0-200: reversed flow)": (
-        ["loading.outlet='constant'", "loading.Ps=500", "loading.Pe_max=200"], "any", ("segregated", "iqnils")),
-    "Pe = Ps = 300 (no flow)": (
-        ["loading.outlet='constant'", "loading.Ps=300", "loading.Pe_max=300", "loading.steps=1"], "ok", ("iqnils",)),
-    "Pe = -3000 Pa (reversed, Ps = 0)": (
-        ["loading.outlet='constant'", "loading.Ps=0", "loading.Pe_max=-3000", "loading.steps=6"], "any", ()),
-    "P_ext = 0": (["loading.P_ext=0"], "ok", ()),
-    "P_ext = 1000 Pa": (["loading.P_ext=1000"], "any", ("iqnils",)),
-    "h_c0 = 0.1 mm (P_ext = 300)": (["geometry.h_c0=1e-4"], "any", ("iqnils",)),
-    "h_c0 = 0.1 mm, P_ext = 0": (["geometry.h_c0=1e-4", "loading.P_ext=0"], "any", ()),
-    "E = 0.1 x default": (["wall.E=1.68e5"], "any", ("iqnils",)),
-    "E = 0.1 x default, P_ext = 0": (["wall.E=1.68e5", "loading.P_ext=0"], "any", ()),
-    "E = 10 x default": (["wall.E=1.68e7"], "ok", ("iqnils",)),
-    "nu = 0.4999": (["wall.nu=0.4999"], "ok", ("iqnils",)),
-    "nu = 0.4999, hex1 (locking)": (["wall.nu=0.4999", "wall.element='hex1'"], "ok", ()),
-    "nu = 0.5 exactly, q2q1": (["wall.nu=0.5"], "ok", ()),
-    "closed at rest (E/4, P_ext = 700)": (
-        ["wall.E=4.2e5", "loading.P_ext=700", "loading.Pe_max=1500", "loading.steps=6"], "closure", ("segregated",)),
-    "near closure under suction, Bernoulli-Poiseuille (E/2, Pe 0 to -1500, Ps = 0)": (
+
+@dataclass(frozen=True)
+class Converges:
+    def __str__(self):
+        return "converges"
+
+
+@dataclass(frozen=True)
+class Stops:
+    step: int | tuple[int, ...]  # the load step named (one of them, where measured to depend on round-off)
+    kind: str | tuple[str, ...]  # "gap closed" or "did not converge" (or either, likewise)
+    reason: str = ""
+
+    def steps(self) -> tuple[int, ...]:
+        return self.step if isinstance(self.step, tuple) else (self.step,)
+
+    def kinds(self) -> tuple[str, ...]:
+        return self.kind if isinstance(self.kind, tuple) else (self.kind,)
+
+    def __str__(self):
+        return (f"stops at step {' or '.join(map(str, self.steps()))}: {' or '.join(self.kinds())}"
+                + (f" ({self.reason})" if self.reason else ""))
+
+
+@dataclass(frozen=True)
+class Sensitive:
+    """A pair measured to flip between converging and stopping under a round-off perturbation (the
+    replica gap summed in another order, 1 ulp): either is accepted, and each must be clean. It
+    converges (passing the physical checks) or stops at load step ``step``."""
+
+    step: int
+
+    def __str__(self):
+        return f"converges or stops at step {self.step} (round-off sensitive)"
+
+
+@dataclass(frozen=True)
+class Rejected:
+    key: str
+
+    def __str__(self):
+        return f"rejected ({self.key})"
+
+
+OK = Converges()
+CLOSED_AT_REST = Stops(1, "gap closed", "gap closed")
+
+
+@dataclass(frozen=True)
+class Case:
+    overrides: tuple[str, ...]
+    expect: dict  # method -> outcome; "*": every other method
+    fast: tuple[str, ...] = ()  # the methods of the fast set
+    reference: str = "anderson"  # the method of the tight solution (cases that converge)
+    ref_factor: float = REF_FACTOR  # its cv is coupling.cv / ref_factor
+
+    def outcome(self, method: str):
+        return self.expect.get(method, self.expect["*"])
+
+
+def _c(overrides, expect, fast=(), reference="anderson", ref_factor=REF_FACTOR):
+    return Case(tuple(overrides), expect if isinstance(expect, dict) else {"*": expect}, tuple(fast), reference,
+                ref_factor)
+
+
+DNC = "did not converge"
+CLOSED = "gap closed"
+CASES: dict[str, Case] = {
+    "Pe = 0 exactly (1 step)": _c(["loading.Pe_max=0", "loading.steps=1"], OK, ("segregated", "iqnils")),
+    "Pe = 0 exactly (ramp of 3 equal steps)": _c(["loading.Pe_max=0", "loading.steps=3"], OK, ("iqnils",)),
+    "Pe to 3000 Pa": _c(["loading.Pe_max=3000", "loading.steps=6"], {
+        "*": OK, "nrichardson": Stops(6, DNC, "DIVERGED_MAX_IT"), "newtonls": Stops(6, DNC, "DIVERGED_LINE_SEARCH"),
+        "newtontr": Stops(6, DNC, "DIVERGED_TR_DELTA"), "iqnils": Sensitive(6), "anderson": Sensitive(6),
+        "qn": Sensitive(6), "monolithic": Sensitive(6)},
+        # no method reaches cv / 100 at Pe = 3000 Pa (the map jumps by ~3e-5 m there): the reference is
+        # Aitken's solution at cv itself, and the bound uses both residuals
+        reference="aitken", ref_factor=1.0),
+    "Pe < Ps (Ps = 500, Pe 0-200: reversed flow)": _c(
+        ["loading.outlet='constant'", "loading.Ps=500", "loading.Pe_max=200"], OK, ("segregated", "iqnils")),
+    "Pe = Ps = 300 (no flow)": _c(
+        ["loading.outlet='constant'", "loading.Ps=300", "loading.Pe_max=300", "loading.steps=1"], OK, ("iqnils",)),
+    "Pe = -3000 Pa (reversed, Ps = 0)": _c(
+        ["loading.outlet='constant'", "loading.Ps=0", "loading.Pe_max=-3000", "loading.steps=6"], {
+            "*": Stops(4, DNC), "segregated": Stops(3, DNC, "line search"), "aitken": Stops(4, DNC, "iteration cap"),
+            "nrichardson": Stops(3, DNC, "line search"), "qn": Stops(4, DNC, "line search"),
+            "newtonls": Stops(4, DNC, "DIVERGED_LINE_SEARCH"), "newtontr": Stops(4, DNC, "DIVERGED_TR_DELTA"),
+            "iqnils": Sensitive(4), "anderson": Sensitive(4), "monolithic": Sensitive(4)}),
+    "P_ext = 0": _c(["loading.P_ext=0"], OK),
+    "P_ext = 1000 Pa": _c(["loading.P_ext=1000"], OK, ("iqnils",)),
+    "h_c0 = 0.1 mm (P_ext = 300)": _c(["geometry.h_c0=1e-4"], CLOSED_AT_REST, ("iqnils",)),
+    "h_c0 = 0.1 mm, P_ext = 0": _c(["geometry.h_c0=1e-4", "loading.P_ext=0"], {
+        "*": OK, "nrichardson": Stops(2, DNC, "DIVERGED_MAX_IT")}),
+    "E = 0.1 x default": _c(["wall.E=1.68e5"], CLOSED_AT_REST, ("iqnils",)),
+    "E = 0.1 x default, P_ext = 0": _c(["wall.E=1.68e5", "loading.P_ext=0"], {
+        "*": OK, "qn": Stops(2, DNC, "DIVERGED_MAX_IT"), "newtonls": Stops((2, 4), DNC, "DIVERGED_LINE_SEARCH")}),
+    "E = 10 x default": _c(["wall.E=1.68e7"], OK, ("iqnils",)),
+    "nu = 0.4999": _c(["wall.nu=0.4999"], OK, ("iqnils",)),
+    "nu = 0.4999, hex1 (locking)": _c(["wall.nu=0.4999", "wall.element='hex1'"], OK),
+    "nu = 0.5 exactly, q2q1": _c(["wall.nu=0.5"], OK),
+    "closed at rest (E/4, P_ext = 700)": _c(
+        ["wall.E=4.2e5", "loading.P_ext=700", "loading.Pe_max=1500", "loading.steps=6"], CLOSED_AT_REST,
+        ("segregated",)),
+    "near closure under suction, Bernoulli-Poiseuille (E/2, Pe 0 to -1500, Ps = 0)": _c(
         [SUCTION_BP, "wall.E=8.4e5", "loading.outlet='constant'", "loading.Ps=0", "loading.Pe_max=-1500",
-         "loading.steps=6"], "closure", ("iqnils",)),
-    "near closure under suction, RNSP (E/2, Pe 0 to -1500, Ps = 0)": (
-        ["wall.E=8.4e5", "loading.outlet='constant'", "loading.Ps=0", "loading.Pe_max=-1500",
-         "loading.steps=6"], "any", ()),
-    "1 slice": (["geometry.slices=1"], "ok", ("iqnils",)),
-    "20 slices": (["geometry.slices=20"], "ok", ()),
-    "coarsest grid (3 x 8)": (["flow.nx=3", "flow.ny=8"], "ok", ("iqnils",)),
-    "grid ny below the RNSP minimum (ny = 3)": (["flow.ny=3"], "input", ("iqnils",)),
-    "fine grid (400 x 200)": (["flow.nx=400", "flow.ny=200", "geometry.slices=1"], "ok", ()),
-    "finest grid (2000 x 1000, uniform)": (
+         "loading.steps=6"], {
+            "*": Stops(4, CLOSED, "gap closed"), "nrichardson": Stops(3, DNC, "DIVERGED_MAX_IT"),
+            "qn": Stops(4, DNC, "DIVERGED_MAX_IT")}, ("iqnils",)),
+    "near closure under suction, RNSP (E/2, Pe 0 to -1500, Ps = 0)": _c(
+        ["wall.E=8.4e5", "loading.outlet='constant'", "loading.Ps=0", "loading.Pe_max=-1500", "loading.steps=6"], {
+            "*": Stops(4, CLOSED, "gap closed"), "nrichardson": Stops(3, CLOSED, "gap closed"),
+            "qn": Stops(3, CLOSED, "gap closed"), "ngmres": Stops(4, (CLOSED, DNC))}),
+    "1 slice": _c(["geometry.slices=1"], OK, ("iqnils",)),
+    "20 slices": _c(["geometry.slices=20"], OK),
+    "coarsest grid (3 x 8)": _c(["flow.nx=3", "flow.ny=8"], OK, ("iqnils",)),
+    "grid ny below the RNSP minimum (ny = 3)": _c(["flow.ny=3"], Rejected("flow.ny"), ("iqnils",)),
+    "fine grid (400 x 200)": _c(["flow.nx=400", "flow.ny=200", "geometry.slices=1"], OK),
+    "finest grid (2000 x 1000, uniform)": _c(
         ["flow.nx=2000", "flow.ny=1000", "flow.x_cluster=0", "flow.y_cluster=0", "geometry.slices=1",
-         "loading.steps=2"], "ok", ()),
-    "very coarse wall (1 x 1 x 1 hex1, no free node: rejected)": (
-        ["wall.element='hex1'", "wall.n_circ=1", "wall.n_axial=1"], "input", ("iqnils",)),
-    "very coarse wall (2 x 2 x 1 hex1)": (
-        ["wall.element='hex1'", "wall.n_circ=2", "wall.n_axial=2"], "ok", ("iqnils",)),
-    "very coarse wall (1 x 1 x 1 q2q1)": (["wall.n_circ=1", "wall.n_axial=1"], "ok", ()),
-    "1 load step (0 -> 800 Pa)": (["loading.steps=1"], "ok", ("segregated",)),
-    "50 load steps": (["loading.steps=50"], "ok", ()),
+         "loading.steps=2"], OK),
+    "very coarse wall (1 x 1 x 1 hex1, no free node: rejected)": _c(
+        ["wall.element='hex1'", "wall.n_circ=1", "wall.n_axial=1"], Rejected("wall.n_circ"), ("iqnils",)),
+    "very coarse wall (2 x 2 x 1 hex1)": _c(["wall.element='hex1'", "wall.n_circ=2", "wall.n_axial=2"], OK,
+                                            ("iqnils",)),
+    "very coarse wall (1 x 1 x 1 q2q1)": _c(["wall.n_circ=1", "wall.n_axial=1"], OK),
+    "1 load step (0 -> 800 Pa)": _c(["loading.steps=1"], OK, ("segregated",)),
+    "50 load steps": _c(["loading.steps=50"], OK),
 }
-
-
-# Bugs found in code that is not ours, reported to the lead: (case, method) -> reason.
-KNOWN_BUGS = {
-    ("finest grid (2000 x 1000, uniform)", "newtonls"):
-        "fluid/rnsp.py solver 'auto': the fallback to the global Newton on the whole 2000 x 1000 grid grew "
-        "past 5 GB (with flow.solver = 'march' the same case converges in 7 s, 0.3 GB); since guarded "
-        "(no automatic global fallback beyond 2e5 grid points: a SolverError instead), not re-run here",
-    ("finest grid (2000 x 1000, uniform)", "monolithic"):
-        "the same memory growth as newtonls on the 2000 x 1000 grid (past 4 GB, killed by the watchdog)",
-}
-
-
-NOT_RUN = {("finest grid (2000 x 1000, uniform)", "newtonls"), ("finest grid (2000 x 1000, uniform)", "monolithic")}
 
 
 # ---- running one case ---------------------------------------------------------------------------
 _BUILT: dict[str, tuple] = {}
+_REFERENCE: dict[str, list] = {}
 
 
 def build_case(name: str):
-    """(scene, template problem, slices, load steps) of a case; the wall is factorized once."""
+    """(scene, problem, slices, load steps) of a case; the wall is factorized once per case."""
     if name not in _BUILT:
-        overrides = BASE + CASES[name][0]
-        scene = load_scene(None, overrides)
-        template, slices = build_coupled(scene)
-        steps = [LoadStep(Pe, scene.outlet_pressure(Pe), scene.loading.P_ext) for Pe in scene.ramp()]
-        _BUILT[name] = (scene, template, slices, steps)
+        scene = load_scene(None, BASE + list(CASES[name].overrides))
+        models = build(scene)
+        _BUILT[name] = (scene, models.problem, models.slices, scene.load_steps())
     return _BUILT[name]
 
 
-def run_case(name: str, method: str) -> dict:
-    """Solve a case with one method. Returns {'status': 'ok'|'solver error'|'input error', ...}."""
+def run_case(name: str, method: str, cv_factor: float = 1.0) -> dict:
+    """Solve a case with one method (from a cold start). {'status': 'ok' | 'solver error' | 'input error' |
+    'crash', ...}."""
     t0 = time.perf_counter()
     try:
-        scene, template, slices, steps = build_case(name)
+        scene, problem, slices, steps = build_case(name)
     except InputError as exc:
         return {"status": "input error", "error": exc, "time": time.perf_counter() - t0}
-    settings = replace(settings_of(scene), method=method)
-    template.flow.reset_warm_start()  # every method starts cold: outcomes do not depend on the order
-    pb = CoupledProblem(template.flow, template.wall, template.x, h_floor=template.h_floor)
+    settings = replace(scene.coupling, method=method, cv=scene.coupling.cv / cv_factor,
+                       max_iterations=scene.coupling.max_iterations if cv_factor == 1 else 200)
+    pb = problem.fresh()
     try:
         records = solve_ramp(pb, steps, settings)
     except SolverError as exc:
@@ -141,9 +217,18 @@ def run_case(name: str, method: str) -> dict:
     except Exception as exc:  # anything else escaping the solver is a bug (wrong error type)
         return {"status": "crash", "error": exc, "time": time.perf_counter() - t0,
                 "marches": pb.counters.fluid_marches}
-    res = step_results(pb, slices, records, scene.geometry.x_c16)
-    return {"status": "ok", "steps": res, "scene": scene, "cv": settings.cv, "time": time.perf_counter() - t0,
-            "marches": pb.counters.fluid_marches, "cuts": sum(r.cuts for r in records)}
+    return {"status": "ok", "steps": step_results(pb, slices, records, scene.geometry.x_c16), "scene": scene,
+            "cv": settings.cv, "time": time.perf_counter() - t0, "marches": pb.counters.fluid_marches,
+            "cuts": sum(r.cuts for r in records)}
+
+
+def reference(name: str) -> list | None:
+    """The tight solution of a case that converges: its reference method at cv / REF_FACTOR (None
+    when it fails: the case is then not one that converges)."""
+    if name not in _REFERENCE:
+        out = run_case(name, CASES[name].reference, cv_factor=CASES[name].ref_factor)
+        _REFERENCE[name] = out["steps"] if out["status"] == "ok" else None
+    return _REFERENCE[name]
 
 
 # ---- checks -------------------------------------------------------------------------------------
@@ -177,44 +262,45 @@ def test_flux_may_fall_only_where_the_duct_closes():
 
 
 def check_physics(out: dict, method: str) -> list[str]:
-    """Violations of the physical checks of a converged ramp (empty list: all pass)."""
+    """Violations of the physical checks of a converged ramp (empty list: all pass).
+
+    Every number finite; A_c >= 0 and h_c > 0; the flux has the sign of Pe - Ps (none when Pe =
+    Ps); the throat pressure below the larger imposed pressure; along a constant-outlet ramp more
+    drop gives more flux unless the constriction closes (flow limitation); every method but the
+    paper's reports converged steps with max |R| < cv, the paper's scheme says so when it stops at
+    its cap."""
     bad = []
     steps, cv = out["steps"], out["cv"]
     for i, s in enumerate(steps):
-        tag = f"step {i + 1} (Pe = {s['Pe']:g})"
+        tag = f"step {i + 1} (Pe = {s.Pe:g})"
         for key in ("Pe", "Ps", "Q", "P_c0", "P_c16", "A_c", "h_c", "residual"):
-            if not _finite(s[key]):
+            if not _finite(getattr(s, key)):
                 bad.append(f"{tag}: {key} not finite")
-        if not s["A_c"] >= 0:
-            bad.append(f"{tag}: A_c = {s['A_c']} < 0")
-        if not np.all(np.asarray(s["h_c"]) > 0):
+        if not s.A_c >= 0:
+            bad.append(f"{tag}: A_c = {s.A_c} < 0")
+        if not np.all(np.asarray(s.h_c) > 0):
             bad.append(f"{tag}: h_c <= 0")
-        dP = s["Pe"] - s["Ps"]
+        dP = s.Pe - s.Ps
         if dP == 0:
-            if abs(s["Q"]) > 1e-12:
-                bad.append(f"{tag}: Pe = Ps but Q = {s['Q']:.3e}")
-        elif np.sign(s["Q"]) != np.sign(dP):
-            bad.append(f"{tag}: Q = {s['Q']:.3e} has not the sign of Pe - Ps = {dP:g}")
-        if s["P_c0"] > max(s["Pe"], s["Ps"]) + 1e-6 * (1 + abs(dP)):
-            bad.append(f"{tag}: P_c0 = {s['P_c0']:.2f} above max(Pe, Ps)")
+            if abs(s.Q) > 1e-12:
+                bad.append(f"{tag}: Pe = Ps but Q = {s.Q:.3e}")
+        elif np.sign(s.Q) != np.sign(dP):
+            bad.append(f"{tag}: Q = {s.Q:.3e} has not the sign of Pe - Ps = {dP:g}")
+        if s.P_c0 > max(s.Pe, s.Ps) + 1e-6 * (1 + abs(dP)):
+            bad.append(f"{tag}: P_c0 = {s.P_c0:.2f} above max(Pe, Ps)")
         if method == "segregated":
-            if not s["converged"] and "iteration" not in s["reason"]:
-                bad.append(f"{tag}: segregated step unconverged without saying so ({s['reason']!r})")
+            if not s.converged and "iteration" not in s.reason:
+                bad.append(f"{tag}: segregated step unconverged without saying so ({s.reason!r})")
         else:
-            if not s["converged"]:
-                bad.append(f"{tag}: not converged ({s['reason']})")
-            if not s["residual"] <= cv * (1 + 1e-9):
-                bad.append(f"{tag}: residual {s['residual']:.2e} >= cv = {cv:.1e}")
+            if not s.converged:
+                bad.append(f"{tag}: not converged ({s.reason})")
+            if not s.residual <= cv * (1 + 1e-9):
+                bad.append(f"{tag}: residual {s.residual:.2e} >= cv = {cv:.1e}")
     scene = out["scene"]
     if scene.loading.outlet == "constant" and len(steps) > 1:
-        # More drop, more flux, unless the constriction closes: a collapsible duct may limit its
-        # flow (the flux saturates and falls while the drop grows: negative effort dependence,
-        # the Starling-resistor behaviour behind apnea), but only while A_c falls. Measured on
-        # Pe = -3000 Pa: |Q| peaks at 4.88e-4 m^3/s at Pe = -1200 Pa and falls to 4.66e-4 as the
-        # throat closes from 0.14 to 0.011 mm (A_c 11.9 -> 7.4 mm^2).
-        Pe = np.array([s["Pe"] for s in steps])
-        Q = np.array([s["Q"] for s in steps])
-        A = np.array([s["A_c"] for s in steps])
+        Pe = np.array([s.Pe for s in steps])
+        Q = np.array([s.Q for s in steps])
+        A = np.array([s.A_c for s in steps])
         if flux_falls_where_the_duct_does_not_close(Pe, Q, A):
             order = np.argsort(Pe)
             bad.append(f"Q not monotone in Pe where the duct does not close: Q = {Q[order].tolist()}, "
@@ -222,64 +308,73 @@ def check_physics(out: dict, method: str) -> list[str]:
     return bad
 
 
-def check_error(out: dict) -> list[str]:
-    """Violations of 'a clear, specific error'."""
+def agreement(out: dict, ref: list | None) -> list[str]:
+    """Load steps where A_c differs from the tight solution by more than the residuals allow."""
+    if ref is None:
+        return ["the tight reference solution failed"]
+    W = out["scene"].geometry.duct_width
+    cv = out["cv"]
+    bad = []
+    for i, (s, r) in enumerate(zip(out["steps"], ref)):
+        bound = W * (s.residual + r.residual + 1e-3 * cv) / (1 - LOOP_GAIN)
+        if abs(s.A_c - r.A_c) > bound:
+            bad.append(f"step {i + 1}: |dA_c| = {abs(s.A_c - r.A_c):.2e} m^2 > {bound:.2e} m^2 "
+                       f"(residual {s.residual:.1e} m)")
+    return bad
+
+
+def check_error(out: dict, expect: Stops) -> list[str]:
+    """Violations of the expected, clear error."""
     exc = out["error"]
     msg = str(exc)
     bad = []
-    if out["status"] == "input error":
-        return [] if msg else ["empty InputError message"]
-    if "load step" not in msg:
-        bad.append(f"the SolverError does not name the load step: {msg[:200]}")
+    if not any(f"load step {k} " in msg for k in expect.steps()):
+        bad.append(f"expected load step {' or '.join(map(str, expect.steps()))}: {msg[:200]}")
+    if not any(kind in msg for kind in expect.kinds()):
+        bad.append(f"expected '{' or '.join(expect.kinds())}': {msg[:200]}")
     if not exc.reason:
         bad.append("the SolverError has no reason")
+    elif expect.reason and expect.reason not in exc.reason and expect.reason not in msg:
+        bad.append(f"expected the reason '{expect.reason}', got {exc.reason!r}")
     if "nan" in msg.lower().split() or "nan" in exc.reason.lower().split():
         bad.append(f"NaN in the error: {msg[:200]}")
     for i, s in enumerate(out.get("partial") or []):  # steps solved before the failure are clean
         for key in ("Q", "P_c0", "A_c", "h_c"):
-            if not _finite(s[key]):
+            if not _finite(getattr(s, key)):
                 bad.append(f"partial step {i + 1}: {key} not finite")
     return bad
 
 
-def is_closure(out: dict) -> bool:
-    exc = out["error"]
-    return isinstance(exc, GapClosedError) or "gap closed" in str(exc) or isinstance(exc.__cause__, GapClosedError)
-
-
 def assert_case(name: str, method: str) -> dict:
-    expect = CASES[name][1]
+    expect = CASES[name].outcome(method)
     out = run_case(name, method)
-    if expect == "input":
-        assert out["status"] == "input error", f"{name}: expected an InputError, got {out['status']}"
-        return out
-    assert out["status"] != "input error", f"{name}: unexpected InputError {out.get('error')}"
     assert out["status"] != "crash", (f"{name} / {method}: {type(out['error']).__name__} escaped the solver: "
                                       f"{out['error']}")
-    if out["status"] == "ok":
-        assert expect != "closure", f"{name} / {method}: expected a closure error, but the ramp converged"
-        bad = check_physics(out, method)
+    if isinstance(expect, Rejected):
+        assert out["status"] == "input error", f"{name}: expected an InputError, got {out['status']}"
+        assert expect.key in str(out["error"]), str(out["error"])
+        return out
+    assert out["status"] != "input error", f"{name}: unexpected InputError {out.get('error')}"
+    if isinstance(expect, Sensitive):  # either outcome, each clean
+        bad = check_physics(out, method) if out["status"] == "ok" else check_error(out, Stops(expect.step, DNC))
+        assert not bad, f"{name} / {method}: " + "; ".join(bad)
+    elif isinstance(expect, Converges):
+        assert out["status"] == "ok", f"{name} / {method}: expected convergence, got: {str(out['error'])[:300]}"
+        bad = check_physics(out, method) + agreement(out, reference(name))
         assert not bad, f"{name} / {method}: " + "; ".join(bad)
     else:
-        bad = check_error(out)
+        assert out["status"] == "solver error", f"{name} / {method}: expected {expect}, but the ramp converged"
+        bad = check_error(out, expect)
         assert not bad, f"{name} / {method}: " + "; ".join(bad)
-        # the fast set must converge (or close); outside it a clean SolverError is accepted as well
-        if expect == "ok" and method in CASES[name][2]:
-            pytest.fail(f"{name} / {method}: expected convergence, got: {str(out['error'])[:300]}")
-        if expect == "closure" and method in CASES[name][2]:
-            assert is_closure(out), f"{name} / {method}: expected a closure, got: {str(out['error'])[:300]}"
     return out
 
 
 # ---- the tests ----------------------------------------------------------------------------------
 def _params():
     out = []
-    for name, (_, _, fast) in CASES.items():
+    for name, case in CASES.items():
         for m in METHODS:
-            marks = [] if m in fast else [pytest.mark.slow]
-            if (name, m) in KNOWN_BUGS:  # a memory blow-up is not even run (run=False)
-                marks.append(pytest.mark.xfail(strict=False, reason=KNOWN_BUGS[(name, m)],
-                                               run=(name, m) not in NOT_RUN))
+            marks = [] if m in case.fast else [pytest.mark.slow]
             out.append(pytest.param(name, m, marks=marks, id=f"{name}-{m}"))
     return out
 
@@ -291,41 +386,34 @@ def test_case(name, method):
 
 def test_closure_names_the_load_step():
     """The near-closure choice: the run stops with a closure message naming the load step, and
-    keeps the steps solved before it (run_scene's SolverError.partial, what `run` writes)."""
+    keeps the steps solved before it (the partial result that `run` writes)."""
     from monolithic_fsi.run import run_scene
 
     name = "near closure under suction, Bernoulli-Poiseuille (E/2, Pe 0 to -1500, Ps = 0)"
-    scene = load_scene(None, BASE + CASES[name][0] + ["coupling.method='iqnils'", "coupling.max_cuts=1"])
+    scene = load_scene(None, BASE + list(CASES[name].overrides) + ["coupling.method='iqnils'", "coupling.max_cuts=1"])
     with pytest.raises(SolverError) as info:
         run_scene(scene)
     msg = str(info.value)
     assert "gap closed" in msg and "load step" in msg, msg
     assert "Pe = " in msg
     partial = info.value.partial
-    assert partial["complete"] is False and 1 <= len(partial["steps"]) < scene.loading.steps
-    for s in partial["steps"]:
-        assert _finite([s["Q"], s["P_c0"], s["A_c"]]) and min(s["h_c"]) > 0
+    assert partial.complete is False and 1 <= len(partial.steps) < scene.loading.steps
+    for s in partial.steps:
+        assert _finite([s.Q, s.P_c0, s.A_c]) and min(s.h_c) > 0
 
 
 def test_bad_values_raise_input_error_naming_the_key():
-    for ov, key in [(["wall.E=0"], "wall.E"), (["wall.nu=0.5", "wall.element='hex1'"], "wall.nu"), (["loading.P_ext=-1"], "loading.P_ext"),
-                    (["loading.Pe_max=3001"], "loading.Pe_max"), (["geometry.h_c0=0"], "geometry.h_c0"),
-                    (["loading.steps=0"], "loading.steps"), (["wall.nu=nan"], "wall.nu")]:
+    for ov, key in [(["wall.E=0"], "wall.E"), (["wall.nu=0.5", "wall.element='hex1'"], "wall.nu"),
+                    (["loading.P_ext=-1"], "loading.P_ext"), (["loading.Pe_max=3001"], "loading.Pe_max"),
+                    (["geometry.h_c0=0"], "geometry.h_c0"), (["loading.steps=0"], "loading.steps"),
+                    (["wall.nu=nan"], "wall.nu"), (["coupling.method='picard'"], "coupling.method"),
+                    (["coupling.jacobian='bernoulli'"], "coupling.jacobian")]:
         with pytest.raises(InputError) as info:
-            load_scene(None, ov)
+            scene = load_scene(None, ov)
+            from monolithic_fsi.coupling.registry import make_solver
+
+            make_solver(scene.coupling)
         assert key in str(info.value), (ov, str(info.value))
-
-
-def test_scene_range_of_flow_ny_matches_rnsp():
-    with pytest.raises(InputError) as info:
-        load_scene(None, ["flow.ny=3"])
-    assert "flow.ny" in str(info.value)
-
-
-def test_monolithic_on_a_fully_clamped_window_fails_cleanly():
-    # was: NaN fluxes from a zero wall response; now the window is rejected before any solve
-    out = run_case("very coarse wall (1 x 1 x 1 hex1, no free node: rejected)", "monolithic")
-    assert out["status"] == "input error" and "wall.n_circ" in str(out["error"])
 
 
 def test_bernoulli_solve_flux_with_fluxes_of_mixed_signs():
@@ -338,61 +426,51 @@ def test_bernoulli_solve_flux_with_fluxes_of_mixed_signs():
         assert np.all(np.isfinite(sol.p)) and np.allclose(sol.p[:, 0], 100.0)
 
 
-def test_fully_clamped_window_is_rejected():
-    from monolithic_fsi.build import build_fe_wall  # noqa: F401  (the check would live in the build)
-
-    with pytest.raises(InputError) as info:
-        scene = load_scene(None, BASE + ["wall.element='hex1'", "wall.n_circ=1", "wall.n_axial=1"])
-        build_coupled(scene)
-    assert "wall.n_circ" in str(info.value) or "wall.n_axial" in str(info.value)
-
-
 # ---- the outcome table of docs/stability.md -------------------------------------------------------
-def outcome_cell(out: dict, method: str) -> str:
+def outcome_cell(name: str, method: str, out: dict) -> str:
+    expect = CASES[name].outcome(method)
     if out["status"] == "crash":
         return f"**BUG** {type(out['error']).__name__}: {str(out['error'])[:50]}"
     if out["status"] == "input error":
         return "InputError: " + str(out["error"]).split(":")[0][:40]
     if out["status"] == "ok":
-        bad = check_physics(out, method)
-        its = sum(s["iterations"] for s in out["steps"])
-        unconv = sum(not s["converged"] for s in out["steps"])
+        its = sum(s.iterations for s in out["steps"])
+        unconv = sum(not s.converged for s in out["steps"])
         cell = f"ok {its} it, {out['marches']} m"
         if out["cuts"]:
             cell += f", {out['cuts']} cut"
         if unconv:
             cell += f" ({unconv} unconv.)"
-        if bad:
-            cell = "**FAIL** " + bad[0][:60]
-        return cell
-    bad = check_error(out)
-    msg = str(out["error"])
-    kind = "closure" if is_closure(out) else "no conv."
-    step = msg.split(")")[0].replace("load step ", "step ").replace("(Pe = ", "Pe=")
-    cell = f"{kind}: {step})" if msg.startswith("load step") else f"{kind}: {msg[:40]}"
+        bad = check_physics(out, method) + (agreement(out, reference(name)) if isinstance(expect, Converges) else [])
+        bad += ["expected to stop"] if isinstance(expect, Stops) else []
+    else:
+        msg = str(out["error"])
+        kind = "closure" if isinstance(out["error"], GapClosedError) or "gap closed" in msg else "no conv."
+        step = msg.split(")")[0].replace("load step ", "step ").replace("(Pe = ", "Pe=")
+        cell = f"{kind}: {step}); {out['error'].reason[:40]}" if msg.startswith("load step") else f"{kind}: {msg[:40]}"
+        bad = (check_error(out, expect) if isinstance(expect, Stops) else
+               check_error(out, Stops(expect.step, DNC)) if isinstance(expect, Sensitive) else ["expected to converge"])
     if bad:
-        cell = "**BAD ERROR** " + bad[0][:60]
+        cell = f"**UNEXPECTED** {cell} ({'; '.join(bad)[:80]})"
     return cell
 
 
 def main(names: list[str]) -> None:
     names = names or list(CASES)
-    print("| case | expected | " + " | ".join(METHODS) + " |")
-    print("|---|---|" + "---|" * len(METHODS))
+    print("| case | " + " | ".join(METHODS) + " |")
+    print("|---|" + "---|" * len(METHODS))
     for name in names:
         cells, t = [], 0.0
         for m in METHODS:
-            if (name, m) in NOT_RUN:
-                cells.append("**BUG** not run: memory grows past 5 GB (bug 0 of docs/stability.md)")
-                continue
             out = run_case(name, m)
             t += out["time"]
-            cells.append(outcome_cell(out, m))
+            cells.append(outcome_cell(name, m, out))
             if out["status"] == "input error":
                 cells += [cells[-1]] * (len(METHODS) - 1)
                 break
-        print(f"| {name} | {CASES[name][1]} | " + " | ".join(cells) + f" |  <!-- {t:.1f} s -->", flush=True)
+        print(f"| {name} | " + " | ".join(cells) + f" |  <!-- {t:.1f} s -->", flush=True)
         _BUILT.pop(name, None)
+        _REFERENCE.pop(name, None)
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""Structural model (monolithic_fsi.structure): verification with numbers.
+"""Structural model (monolithic_fsi.wall.elasticity): verification with numbers.
 
 Cases: thin tube under internal pressure (Lame, plane strain), patch test, manufactured solution
 convergence orders, volumetric/shear locking of the 0.3 mm latex window, consistent pressure
@@ -13,10 +13,10 @@ from skfem import FacetBasis, LinearForm, MeshHex, asm, condense, solve
 from skfem.helpers import dot
 
 from monolithic_fsi.errors import InputError
-from monolithic_fsi.mesh import (HC0, R_OUTER, THICKNESS, WINDOW_B, ShellMeshSpec,
-                                 paper_mesh_spec, shell_mesh)
-from monolithic_fsi.structure import (Material, WallModel, body_force_load,
-                                      displacement_basis, l2_error, stiffness_matrix)
+from helpers import HC0, R_OUTER, THICKNESS, WINDOW_B, paper_mesh_spec
+from monolithic_fsi.wall.elasticity import (Material, WallModel, body_force_load, displacement_basis, l2_error,
+                                            stiffness_matrix)
+from monolithic_fsi.wall.mesh import shell_mesh
 
 E_LATEX, NU_FE = 1.68e6, 0.499
 
@@ -33,8 +33,8 @@ def lame_plane_strain_ur(r, a, b, P, E, nu):
 def ring_model(n_circ, n_thick, nu=0.3, e=THICKNESS, R=R_OUTER, element="hex1"):
     """Full-ring segment: u_z = 0 on both end faces (plane strain), symmetry planes x = 0
     (u_x = 0) and y = y_axis (u_y = 0) remove the remaining rigid motions."""
-    spec = ShellMeshSpec(R_outer=R, thickness=e, full_ring=True, n_circ=n_circ, n_axial=1,
-                         n_thick=n_thick, b=0.5e-3)
+    spec = paper_mesh_spec(R_outer=R, thickness=e, full_ring=True, n_circ=n_circ, n_axial=1,
+                           n_thick=n_thick, b=0.5e-3)
     m = shell_mesh(spec)
     basis = displacement_basis(m, element)
     X = basis.doflocs
@@ -59,7 +59,7 @@ def ring_radial_displacement(w, spec, P):
 
 def test_extra_fixed_dofs_are_x_and_y_components():
     # guards the DOF layout assumption of ring_model (ElementVector interleaves components)
-    m = shell_mesh(ShellMeshSpec(full_ring=True, n_circ=8, n_axial=1, b=1e-3))
+    m = shell_mesh(paper_mesh_spec(full_ring=True, n_circ=8, n_axial=1, b=1e-3))
     basis = displacement_basis(m, "hex1")
     assert np.array_equal(basis.nodal_dofs[0], np.arange(0, basis.N, 3))
     assert np.array_equal(basis.nodal_dofs[1], np.arange(1, basis.N, 3))
@@ -361,7 +361,7 @@ def test_no_clamped_dofs_rejected():
     m0 = m.with_boundaries({"clamped": np.zeros(0, dtype=np.int64)})
     with pytest.raises(InputError, match="singular"):
         WallModel(m0, Material(E_LATEX, 0.3))
-    ring = shell_mesh(ShellMeshSpec(full_ring=True, n_circ=8, n_axial=1, b=1e-3))
+    ring = shell_mesh(paper_mesh_spec(full_ring=True, n_circ=8, n_axial=1, b=1e-3))
     with pytest.raises(InputError, match="'clamped' is missing"):
         WallModel(ring, Material(E_LATEX, 0.3))
 

@@ -1,13 +1,12 @@
 """`monolithic-fsi tradeoff`: a tiny sweep on a coarse scene (table, plot, Pareto front, resume)."""
 from __future__ import annotations
 
-import argparse
 import json
 
 import pytest
 
-from monolithic_fsi import tradeoff
-from monolithic_fsi.tradeoff import Sweep, Variant, pareto_front
+from monolithic_fsi.studies import tradeoff
+from monolithic_fsi.studies.tradeoff import Sweep, Variant, pareto_front
 
 COARSE = ["flow.nx=40", "flow.ny=16", "wall.element='hex1'", "wall.n_circ=5", "wall.n_axial=4",
           "geometry.slices=1", "loading.steps=3", "loading.Pe_max=400", "coupling.method='iqnils'"]
@@ -18,7 +17,9 @@ VARIANTS = [Variant("as given", "baseline", ()),
 
 
 def make_sweep(tmp_path, variants=VARIANTS, **kw) -> Sweep:
-    return Sweep(None, list(COARSE), list(REF), list(variants), tmp_path, "t", isolated=False, **kw)
+    from monolithic_fsi.plots import tradeoff as figure
+
+    return Sweep(None, list(COARSE), list(REF), list(variants), tmp_path, "t", isolated=False, figure=figure, **kw)
 
 
 def test_pareto_front():
@@ -103,22 +104,18 @@ def test_isolated_process_reports_memory():
 
 
 def test_command_line(tmp_path, capsys):
-    parser = argparse.ArgumentParser()
-    sub = parser.add_subparsers(dest="command")
-    tradeoff.register(sub)
-    args = parser.parse_args(["tradeoff", "replica", *sum((["--set", s] for s in COARSE), []),
-                              "--reference", ",".join(REF), "--quick", "--in-process", "--output-dir", str(tmp_path),
-                              "-q"])
-    assert args.func(args, []) == 0
+    from monolithic_fsi.commands import main
+
+    assert main(["tradeoff", "replica", *sum((["--set", s] for s in COARSE), []), "--reference", ",".join(REF),
+                 "--quick", "--in-process", "--output-dir", str(tmp_path), "-q"]) == 0
     out = capsys.readouterr().out
     assert "## Presets" in out
     for ext in ("json", "csv", "md", "png"):
         assert (tmp_path / f"replica_tradeoff.{ext}").is_file()
-    bad = parser.parse_args(["tradeoff", "replica", "--set", "wall.E=-1", "--output-dir", str(tmp_path)])
-    from monolithic_fsi.errors import InputError
-
-    with pytest.raises(InputError):
-        bad.func(bad, [])
+    bad = tmp_path / "bad"
+    assert main(["tradeoff", "--set", "wall.E=-1", "--output-dir", str(bad)]) == 2
+    assert main(["tradeoff", "--only", "grids", "--output-dir", str(bad)]) == 2
+    assert not bad.exists()  # bad input: nothing written
 
 
 def test_presets_toml_loads_as_scene_tables():

@@ -1,4 +1,4 @@
-"""The validation protocol (issue 6) on a coarse flow grid: behaviour and physics, not the numbers.
+"""The validation protocol on a coarse flow grid: behaviour and physics, not the numbers.
 
 Every "measured" curve here is a *simulation* with other parameters, written as a measured-curve
 CSV to exercise that path; it is labelled synthetic and is no measurement.
@@ -9,8 +9,10 @@ import csv
 import numpy as np
 import pytest
 
-from monolithic_fsi import validate as V
 from monolithic_fsi.errors import SolverError
+from monolithic_fsi.outputs import write_validation
+from monolithic_fsi.reports import TABLE_HEADER
+from monolithic_fsi.studies import validation as V
 from monolithic_fsi.scene import load_scene, with_values
 
 COARSE = ["flow.nx=60", "flow.ny=60"]
@@ -22,16 +24,16 @@ def quick(tmp_path_factory):
     opts = V.Options(p_exts=(300.0,), pe_maxs=(400.0, 800.0), fine_step=100.0, crosscheck_p_exts=(300.0,))
     v = V.run_validation(scene, opts)
     out = tmp_path_factory.mktemp("val")
-    rows, written = V.write_outputs(v, out, V.read_paper_table(), out / "validation.md")
+    rows, written = write_validation(v, out, V.read_paper_table(), V.read_paper_text(), out / "validation.md")
     return v, rows, written, out
 
 
 def test_table_has_every_column_and_row(quick):
     v, rows, written, out = quick
     text = (out / "table1.md").read_text()
-    for col in V.TABLE_HEADER:
+    for col in TABLE_HEADER:
         assert col in text
-    quantities = {r["quantity"] for r in rows}
+    quantities = {r.quantity for r in rows}
     for q in ("P_c,exp^0(Pe_max)", "P_c,num^0(Pe_max)", "P_c^0(Pe_max = 800 Pa)", "Delta A_c^max",
               "closure ratio Delta A_c^max / A_c(0)", "Pe of maximal closure", "eps2(P)", "eps_max(A)", "R^2(A)"):
         assert q in quantities
@@ -42,8 +44,8 @@ def test_table_has_every_column_and_row(quick):
     paper = {r[1]: r for r in table if r[3] == "paper, measured"}
     assert paper["P_c,exp^0(Pe_max)"][4:] == ["543", "549", "544", "619", "545", "560"]
     # no metric of this code against measurements without measured curves: "-" (n/a), never a number
-    na = [r for r in rows if r["source"].startswith("this code: n/a")]
-    assert len(na) == 6 and all(all(x is None for x in r["values"].values()) for r in na)
+    na = [r for r in rows if r.source.startswith("this code: n/a")]
+    assert len(na) == 6 and all(all(x is None for x in r.values.values()) for r in na)
     for name in ("table1.md", "table1.csv", "crosschecks.md", "crosschecks.csv", "curves.png", "closure.png",
                  "validation.json", "validation.md"):
         assert (out / name).stat().st_size > 0
@@ -79,7 +81,7 @@ def test_crosschecks_small_and_finite(quick):
 
 def test_identical_runs_give_zero_metrics(quick):
     c = quick[0].curves[(300.0, "fine")]
-    x = V._cross("self", 300.0, c, c)
+    x = V.cross_check("self", 300.0, c, c)
     assert x["eps2_A"] == 0 and x["epsmax_A"] == 0 and x["eps2_P"] == 0 and x["R2_A"] == 1 and x["R2_P"] == 1
 
 
@@ -89,10 +91,9 @@ def _synthetic_measured(path, E: float):
 
     sc = with_values(load_scene(None, COARSE), wall={"E": E}, loading={"P_ext": 300.0, "steps": 5})
     res = run_scene(sc)
-    res.pop("_wall_writer", None)
     lines = [f"# SYNTHETIC, NOT MEASURED: simulation of this code with wall.E = {E:g} Pa (test of the CSV path)",
              "Pe,P_c0,A_c,P_c16"]
-    lines += [f"{s['Pe']!r},{s['P_c0']!r},{s['A_c']!r},{s['P_c16']!r}" for s in res["steps"]]
+    lines += [f"{s.Pe!r},{s.P_c0!r},{s.A_c!r},{s.P_c16!r}" for s in res.steps]
     path.write_text("\n".join(lines) + "\n")
     return res
 
@@ -105,36 +106,38 @@ def test_measured_csv_path(tmp_path):
     same = V.run_validation(with_values(load_scene(None, COARSE), wall={"E": 2.0e6}),
                             V.Options(measured={300.0: f}, **opts))
     e = same.measured_errors[300.0]
-    assert e["outlet"] == "measured P_c16"
+    assert e.outlet == "measured P_c16"
     # (to the solvers' tolerances: the flux root find, warm starts)
-    assert e["A"].eps2 < 1e-5 and e["P"].eps2 < 1e-5 and e["A"].r2 == pytest.approx(1.0, abs=1e-6)
+    assert e.A.eps2 < 1e-5 and e.P.eps2 < 1e-5 and e.A.r2 == pytest.approx(1.0, abs=1e-6)
     # against the default E = 1.68 MPa: a softer wall closes more; errors positive, finite, modest
     other = V.run_validation(load_scene(None, COARSE), V.Options(measured={300.0: f}, **opts))
     e = other.measured_errors[300.0]
-    assert 0 < e["A"].eps2 <= e["A"].eps_max < 0.2 and 0 < e["P"].eps2 < 0.2 and np.isfinite(e["A"].r2)
+    assert 0 < e.A.eps2 <= e.A.eps_max < 0.2 and 0 < e.P.eps2 < 0.2 and np.isfinite(e.A.r2)
     rows = V.table_rows(other, V.read_paper_table())
-    filled = [r for r in rows if "user-supplied" in r["source"]]
-    assert len(filled) == 6 and all(r["values"][300.0] is not None for r in filled)
-    assert "synthetic_300.csv" in filled[0]["source"]
+    filled = [r for r in rows if "user-supplied" in r.source]
+    assert len(filled) == 6 and all(r.values[300.0] is not None for r in filled)
+    assert "synthetic_300.csv" in filled[0].source
 
 
 def test_command_line(tmp_path, capsys, monkeypatch):
-    parser = argparse.ArgumentParser(prog="monolithic-fsi")
-    V.register(parser.add_subparsers(dest="command"))
+    from monolithic_fsi.commands import build_parser, main
+
+    parser = build_parser()
     with pytest.raises(SystemExit) as exc:
         parser.parse_args(["validate", "--help"])
     assert exc.value.code == 0 and "--output-dir" in capsys.readouterr().out
     assert parser.parse_args(["validate"]).output_dir == "validation/out"
-    # bad input: exit 2 before computing anything
-    from monolithic_fsi.cli import main as cli_main
 
+    # bad input: exit 2 before computing anything
     def validate(*args):
-        return cli_main(["validate", *args])
+        return main(["validate", *args])
 
     assert validate("--p-ext", "abc") == 2
-    assert validate("--p-ext", "300", "--measured", f"300={tmp_path / 'missing.csv'}", "--no-fitted") == 2
+    assert validate("--p-ext", "300", "--measured", f"300={tmp_path / 'missing.csv'}") == 2
     assert validate("--p-ext", "300", "--measured", "100=x.csv") == 2
     assert validate("--set", "wall.E=-1") == 2
+    assert validate("--fitted", str(tmp_path / "none.toml")) == 2
+    assert validate("--snes-method", "segregated") == 2
     assert "error:" in capsys.readouterr().err
 
     def fail(*a, **k):
@@ -150,4 +153,3 @@ def test_fitted_overrides_file(tmp_path):
     overrides, data = V.read_fitted(f)
     assert overrides == ["wall.E=1700000.0"] and data["description"] == "test" and data["_path"] == str(f)
     assert load_scene(None, overrides).wall.E == 1.7e6
-    assert V.read_fitted(tmp_path / "none.toml") == ([], {})

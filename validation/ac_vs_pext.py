@@ -7,16 +7,18 @@ measurements).
 """
 from __future__ import annotations
 
+import argparse
 import sys
 
 import numpy as np
 
-from monolithic_fsi.build import build_fe_wall, build_flow_model
-from monolithic_fsi.geometry import make_slices, undeformed_gap
+from monolithic_fsi.build import build
 from monolithic_fsi.scene import load_scene
+from monolithic_fsi.studies.validation import P_EXTS, read_paper_table, read_paper_text
 
 P_EXT = [0, 100, 200, 300, 500, 700]
-IMPLIED = {100: 5.96 / 0.18, 200: 5.42 / 0.18, 300: 5.16 / 0.18, 500: 4.64 / 0.18, 700: 3.60 / 0.18}  # mm^2
+_RATIO = read_paper_text()["closure"]["ratio"]
+IMPLIED = {P: read_paper_table()["dA_c_max"][P] / _RATIO for P in P_EXTS}  # mm^2
 VARIANTS = {
     "default (q2q1, 15x10x1)": [],
     "hex1, 15x10x1 (the paper's element)": ["wall.element=hex1"],
@@ -27,20 +29,18 @@ VARIANTS = {
 
 
 def areas(overrides: list[str]) -> list[float]:
-    scene = load_scene(None, overrides + ["flow.model=bernoulli"])
-    x = build_flow_model(scene).stations(scene.geometry.x_in, scene.geometry.x_out)
-    slices = make_slices(scene.geometry.duct_width, scene.geometry.slices)
-    wall = build_fe_wall(scene, x, undeformed_gap(scene, x), slices)
+    wall = build(load_scene(None, overrides + ["flow.model=bernoulli"])).wall
     return [wall.area(wall.rest(P)) * 1e6 for P in P_EXT]
 
 
-def main() -> int:
+def main(argv=None) -> int:
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args(argv)
     rows = {name: areas(ov) for name, ov in VARIANTS.items()}
     print("| P_ext (Pa) | " + " | ".join(str(p) for p in P_EXT) + " | slope (mm^2 per 100 Pa) |")
     print("|---|" + "---|" * (len(P_EXT) + 1))
     implied = [IMPLIED.get(p) for p in P_EXT]
     fit = np.polyfit([p for p in P_EXT if p in IMPLIED], [IMPLIED[p] for p in P_EXT if p in IMPLIED], 1)
-    print("| Table 1 implied (ΔA_c^max / 0.18) | " + " | ".join("-" if v is None else f"{v:.1f}" for v in implied)
+    print(f"| Table 1 implied (ΔA_c^max / {_RATIO:g}) | " + " | ".join("-" if v is None else f"{v:.1f}" for v in implied)
           + f" | {100 * fit[0]:.2f} |")
     for name, a in rows.items():
         slope = 100 * np.polyfit(P_EXT, a, 1)[0]

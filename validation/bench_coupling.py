@@ -12,15 +12,15 @@ import argparse
 import sys
 import time
 
-from monolithic_fsi.compare import COLUMNS, DEFAULT_METHODS, compare_methods, markdown, table_rows
 from monolithic_fsi.progress import Progress
 from monolithic_fsi.scene import load_scene
+from monolithic_fsi.studies.compare import DEFAULT_METHODS, compare_methods, methods_table
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("scene", nargs="?", default=None)
     ap.add_argument("--set", dest="overrides", action="append", default=[])
-    ap.add_argument("--methods", default=DEFAULT_METHODS,
+    ap.add_argument("--methods", default=",".join(DEFAULT_METHODS),
                     help="METHOD, METHOD+bernoulli, monolithic:INNER[+bernoulli], comma-separated")
     args = ap.parse_args(argv)
     scene = load_scene(args.scene, args.overrides)
@@ -28,7 +28,7 @@ def main(argv=None) -> int:
     ref, runs = compare_methods(scene, args.methods.split(","), progress=Progress())
     print(f"# coupling benchmark: {scene.name}, flow {scene.flow.model} {scene.flow.nx} x {scene.flow.ny}, "
           f"{scene.geometry.slices} slices, {scene.wall.element} wall, cv = {scene.coupling.cv:g} m\n")
-    print(markdown(COLUMNS, table_rows(ref, runs)))
+    print(methods_table(ref, runs).markdown())
     base = next((r for r in runs if r.label == "segregated" and r.steps), None)
     if base:
         print("ratios to the paper's segregated scheme (same run):\n")

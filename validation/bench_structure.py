@@ -24,8 +24,19 @@ import scipy.sparse.linalg as spla
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from monolithic_fsi.mesh import paper_mesh_spec, shell_mesh  # noqa: E402
-from monolithic_fsi.structure import Material, WallModel  # noqa: E402
+from monolithic_fsi.scene import load_scene  # noqa: E402
+from monolithic_fsi.wall.elasticity import Material, WallModel  # noqa: E402
+from monolithic_fsi.wall.mesh import shell_mesh  # noqa: E402
+from monolithic_fsi.wall.registry import mesh_spec  # noqa: E402
+
+
+WINDOW_B = 9.5e-3  # m: the window half-width of the measurements in docs/structure.md (the scene's is 9 mm)
+
+
+def paper_mesh_spec(**changes):
+    """The replica's window on the paper's layout (15 x 10 x 1 hexahedra) with b = WINDOW_B, other
+    counts or sizes by ``changes``."""
+    return mesh_spec(load_scene(), **{"n_circ": 15, "n_axial": 10, "n_thick": 1, "b": WINDOW_B, **changes})
 
 E, NU, P_EXT = 1.68e6, 0.499, 100.0
 
@@ -129,7 +140,7 @@ def centre(w):
 
 
 def bench_locking(quick):
-    print("\n## 3. Locking: centre deflection (mm), window a = 12 mm, b = 9.5 mm, "
+    print(f"\n## 3. Locking: centre deflection (mm), window a = 12 mm, b = {WINDOW_B * 1e3:g} mm, "
           f"E = {E / 1e6} MPa, nu = {NU}, P_ext = {P_EXT} Pa")
     ref_cases = [("q2q1", 15, 10, 1), ("q2q1", 30, 20, 1), ("q2q1", 45, 30, 1), ("q2q1", 30, 20, 2)]
     if not quick:

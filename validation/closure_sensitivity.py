@@ -21,9 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from monolithic_fsi.coupling.driver import build_coupled, settings_of, solve_ramp, step_results
-from monolithic_fsi.coupling.problem import LoadStep
 from monolithic_fsi.io import atomic_write_text
+from monolithic_fsi.run import run_scene
 from monolithic_fsi.scene import load_scene
 
 # (label, overrides): one assumed value changed at a time (docs/assumptions.md says where each
@@ -49,14 +48,11 @@ def closure_of(overrides: list[str], P_ext: float, step_Pa: float = 50.0) -> dic
     scene = load_scene(None, overrides + [f"loading.P_ext={P_ext}", "loading.Pe_max=800.0",
                                           f"loading.steps={int(round(800.0 / step_Pa)) + 1}",
                                           "coupling.method='iqnils'"])
-    problem, slices = build_coupled(scene)
-    steps = [LoadStep(Pe, scene.outlet_pressure(Pe), P_ext) for Pe in scene.ramp()]
-    records = solve_ramp(problem, steps, settings_of(scene))
-    results = step_results(problem, slices, records, scene.geometry.x_c16)
-    A = np.array([r["A_c"] for r in results])
+    result = run_scene(scene)
+    A = result.curve("A_c")
     i = int(np.argmin(A))
-    return {"A0": A[0], "dA": A[0] - A[i], "ratio": (A[0] - A[i]) / A[0], "Pe_min": steps[i].Pe,
-            "P_c0_800": results[-1]["P_c0"], "marches": problem.counters.fluid_marches}
+    return {"A0": A[0], "dA": A[0] - A[i], "ratio": (A[0] - A[i]) / A[0], "Pe_min": result.steps[i].Pe,
+            "P_c0_800": result.steps[-1].P_c0, "marches": result.totals.fluid_marches}
 
 
 def main(argv=None) -> int:

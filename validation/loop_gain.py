@@ -20,9 +20,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from monolithic_fsi.coupling.driver import build_coupled, settings_of, solve_ramp
+from monolithic_fsi.build import build
 from monolithic_fsi.coupling.model_jacobian import ModelJacobian
-from monolithic_fsi.coupling.problem import LoadStep
+from monolithic_fsi.coupling.ramp import solve_ramp
 from monolithic_fsi.scene import load_scene
 
 
@@ -62,10 +62,10 @@ def main(argv=None) -> int:
     ap.add_argument("--step", type=int, default=4, help="index of the load step (0 = Pe = 0)")
     args = ap.parse_args(argv)
     scene = load_scene(args.scene, args.overrides)
-    problem, _ = build_coupled(scene)
-    steps = [LoadStep(Pe, scene.outlet_pressure(Pe), scene.loading.P_ext) for Pe in scene.ramp()]
+    problem = build(scene).problem
+    steps = scene.load_steps()
     step = steps[args.step]
-    records = solve_ramp(problem, steps[: args.step + 1], replace(settings_of(scene), method="iqnils"))
+    records = solve_ramp(problem, steps[: args.step + 1], replace(scene.coupling, method="iqnils"))
     d = records[-1].outcome.d
     problem.G(d, step)
     flow, h = problem.last_flow, problem.admissible_gap(d)
@@ -75,7 +75,7 @@ def main(argv=None) -> int:
         jac.update(d, step, flow)
         models[label] = jac
     jac = next(iter(models.values()))
-    M, rows = jac._gap_compliance(step.P_ext)
+    M, rows = problem.wall.gap_compliance(step.P_ext)
     problem.flow.tol = 1e-12  # the differences need a tighter root find than the coupling
     B_real = real_sensitivity(problem, step, h, flow.q, jac.columns, rows)
     print(f"# loop gain M B at load step {args.step} (Pe = {step.Pe:.1f} Pa), {scene.name} "

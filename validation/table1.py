@@ -5,11 +5,11 @@ doing exactly what `monolithic-fsi validate` does, with the same options.
     python validation/table1.py --quick         # a quick look (docs not rewritten)
     python validation/table1.py --help
 
-See monolithic_fsi/validate.py and docs/validation.md.
+See monolithic_fsi/studies/validation.py and docs/validation.md.
 """
 import sys
 
-from monolithic_fsi.cli import main
+from monolithic_fsi.commands import main
 
 if __name__ == "__main__":
     sys.exit(main(["validate", *sys.argv[1:]]))

@@ -12,11 +12,12 @@ slice k's pressure profile to its flux, measured once per load step by a forward
 The wall is thus loaded as if the flux had been corrected, which is, to first order in dq, what
 the nested map G(d) of the segregated scheme does with its root find; H is then insensitive to
 q to first order, and the quasi-Newton model only has to learn the wall-geometry coupling.
-Without the correction (the wall loaded by p at the uncorrected flux) it needed 5-9 iterations
-per load step instead of 2-4 (measured on the default scene, docs/coupling.md). At a fixed point
-dq = 0, p* = p and d = G(d): the solution of the nested problem, whatever S is; S only shapes
-the path. Measuring S at each step's start costs one march per slice; S reused from an earlier
-step (rescaled by the inertial law dp/dq ~ q) cost as many marches in extra iterations.
+Without the correction (the wall loaded by p at the uncorrected flux) the model must also learn
+the flux coupling, and every load step takes more iterations (measured: docs/coupling.md). At a
+fixed point dq = 0, p* = p and d = G(d): the solution of the nested problem, whatever S is; S
+only shapes the path. Measuring S at each step's start costs one march per slice; S reused from
+an earlier step (rescaled by the inertial law dp/dq ~ q) saves that march but costs as much in
+extra iterations, so S is measured (docs/coupling.md).
 
 Residual R = X - H(X), judged by the same test as every method, max |R| < cv: the d part is the
 displacement change of one more pass (with the corrected pressure, which is the segregated
@@ -36,17 +37,19 @@ than MONOLITHIC_BUDGET iterations is solved again, nested, by IQN-ILS.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ..errors import GapClosedError, SolverError
 from ..fluid.base import FlowSolution
-
-from .model_jacobian import StepPreconditioner, recovery_flow
+from ..fluid.recovery import recovery_flow
+from .criteria import ResidualTest
+from .iqnils import IQNILS, NestedIQNILS
+from .model_jacobian import make_preconditioner
 from .problem import CoupledProblem, LoadStep, StepOutcome
-from .quasi_newton import IQNILS
-from .snes import merged_options, outcome_of, parse_petsc_args, snes_solve
+from .registry import StepSolver, register
+from .snes import PetscSolver, merged_options, outcome_of
 
 
 @dataclass
@@ -86,14 +89,14 @@ def corrected_flow(sol: FlowSolution, sens: FluxSensitivity, Ps: float) -> tuple
 
 
 # Pressure recovery downstream of the throat assumed for the very first flux estimate of a ramp,
-# before any flow is known: RNSP's calibrated recovery on the replica is 0.17-0.36 (measured over
-# P_ext = 100-700 Pa, Pe = 114-800 Pa; docs/coupling.md).
+# before any flow is known: a value inside the range that RNSP's calibrated recovery takes on the
+# replica over the paper's loads (measured: docs/coupling.md).
 FIRST_RECOVERY = 0.3
 
 
 # Iterations the monolithic system gets per load step before the step is solved nested instead:
-# it converges in 2-5 on the replica (docs/coupling.md); 15 iterations cost 75 marches on the
-# default scene, more than a whole nested IQN-ILS step (45-66), so past them nested is the bet.
+# a few times what it needs on the replica (measured: docs/coupling.md); past them its marches
+# exceed a whole nested IQN-ILS step (default scene: 75 marches against 45-66), so nested is the bet.
 MONOLITHIC_BUDGET = 15
 
 
@@ -101,32 +104,49 @@ class _Breakdown(Exception):
     """The monolithic system cannot go on (no flow for an iterate's fluxes)."""
 
 
-class MonolithicSolver:
+@register("monolithic")
+class MonolithicSolver(StepSolver):
     """``inner``: "iqnils" (our quasi-Newton with reuse across load steps, the default) or any SNES
     type (also chosen by the PETSc option snes_type, which wins)."""
 
-    def __init__(self, cv: float, max_it: int, options: dict | None = None, extra_args: list[str] | None = None,
-                 inner: str = "iqnils", reuse: int = 2, jacobian: str = "none"):
-        options = dict(options or {})
-        cli = parse_petsc_args(extra_args or [])
-        self.method = cli.pop("snes_type", None) or options.pop("snes_type", None) or inner
-        self.cv, self.max_it = cv, max_it
-        self.options = merged_options(self.method, {**options, **cli}, None)  # command line wins
-        self.budget = min(max_it, MONOLITHIC_BUDGET)
+    @dataclass(frozen=True)
+    class Settings:
+        cv: float = 1e-6
+        max_iterations: int = 50
+        inner: str = "iqnils"
+        reuse: int = 1
+        jacobian: str = "none"
+        petsc_options: dict = field(default_factory=dict)
+
+    def __init__(self, settings):
+        super().__init__(settings)
+        options = dict(settings.petsc_options)
+        self.method = options.pop("snes_type", None) or settings.inner
+        self.cv, self.max_it = settings.cv, settings.max_iterations
+        self.test = ResidualTest(settings.cv)
+        self.options = merged_options(self.method, options)
+        self.budget = min(self.max_it, MONOLITHIC_BUDGET)
         # with a model Jacobian the map is Newton-like: its first step is taken whole
-        self.iqn = (IQNILS(cv, self.budget, reuse=reuse, omega0=1.0 if jacobian != "none" else 0.5)
+        self.iqn = (IQNILS(self.test, self.budget, reuse=settings.reuse,
+                           omega0=1.0 if settings.jacobian != "none" else 0.5)
                     if self.method == "iqnils" else None)
+        self._snes: PetscSolver | None = None  # the inner SNES, made at the first step (its size)
         self._nested_solver = None
         self._scale: float | None = None
         self._dp_prev: float = 0.0
-        self.jacobian = jacobian
-        self._pre = StepPreconditioner() if jacobian != "none" else None  # the model Jacobian
+        self.jacobian = settings.jacobian
+        self._pre = make_preconditioner(settings.jacobian)  # the model Jacobian
         self._prev = None  # (d, load step) of the last converged step, for the flux predictor
+
+    def close(self) -> None:
+        if self._snes is not None:
+            self._snes.close()
+            self._snes = None
 
     def pressure_scale(self, problem: CoupledProblem) -> float:
         """s: the largest wall displacement per pascal of uniform air pressure, m/Pa."""
         if self._scale is None:
-            unit = np.ones((problem.wall.gap(problem.rest(0.0), check=False).shape[0], problem.x.size))
+            unit = np.ones(problem.wall.pressure_shape)
             self._scale = float(np.max(np.abs(problem.wall.response(unit))))
             if not self._scale > 0:
                 raise SolverError("monolithic: the wall does not move under the air pressure (zero response): "
@@ -146,11 +166,11 @@ class MonolithicSolver:
             raise _Breakdown(f"no flow for the iterate's fluxes ({exc})") from exc
 
     def initial_fluxes(self, problem: CoupledProblem, step: LoadStep, d0: np.ndarray) -> np.ndarray:
-        q_prev = problem.q_guess
+        q_prev = problem.flux_guess
         dp = abs(step.Pe - step.Ps)
         if q_prev is None or not np.any(q_prev):
-            # no flux yet: the quasi-1D estimate (no march; a nested solve costs 3 marches a slice
-            # and saved no iteration: 200 against 190 marches on the default scene)
+            # no flux yet: the quasi-1D estimate (no march; a nested solve costs a flux root find
+            # per slice and saved no iteration: docs/coupling.md)
             h, x = problem.admissible_gap(d0), problem.x
             if step.Pe > step.Ps:
                 q0 = recovery_flow(x, h, step.Pe, step.Ps, FIRST_RECOVERY, problem.flow.fluid)[1]
@@ -173,7 +193,7 @@ class MonolithicSolver:
         wall's linear response to it, whatever the geometry (one evaluation, no march)."""
         d = problem.G(d0, step)  # the flow model's own no-flow solution (no march)
         self._dp_prev, self._prev = 0.0, None
-        problem.q_guess = np.zeros_like(problem.last_flow.q)
+        problem.remember_fluxes(np.zeros_like(problem.last_flow.q))
         return StepOutcome(d=d, flow=problem.last_flow, converged=True,
                            reason="no pressure drop: no flow, the wall's response to a uniform pressure",
                            iterations=0, residual=0.0, history=[0.0])
@@ -193,23 +213,21 @@ class MonolithicSolver:
         except _Breakdown as exc:
             outcome, why = None, str(exc)
         # The nested solve from the step's start: slower per iteration, but its flux always meets
-        # the drop (on the soft replica, E = 0.5 MPa, the monolithic system breaks down at the
-        # first flowing step where nested IQN-ILS converges; docs/coupling.md)
+        # the drop (on a soft wall the monolithic system breaks down in the hardest steps, where
+        # nested IQN-ILS converges: docs/coupling.md)
         problem.counters.monolithic_fallbacks += 1
         self._prev = None
-        problem.q_guess = None
+        problem.remember_fluxes(None)
         nested = self._nested().solve_step(problem, step, d0)
         spent = outcome.iterations if outcome is not None else 0
         return replace(nested, iterations=nested.iterations + spent,
                        reason=f"monolithic: {why}; nested iqnils: {nested.reason}",
                        history=(outcome.history if outcome is not None else []) + nested.history)
 
-    def _nested(self):
+    def _nested(self) -> NestedIQNILS:
         if self._nested_solver is None:
-            from .quasi_newton import NestedIQNILS
-
-            pre = StepPreconditioner() if self.jacobian != "none" else None
-            self._nested_solver = NestedIQNILS(self.cv, self.max_it, reuse=1, preconditioner=pre)
+            self._nested_solver = NestedIQNILS(NestedIQNILS.Settings(cv=self.cv, max_iterations=self.max_it, reuse=1,
+                                                                     jacobian=self.jacobian))
         return self._nested_solver
 
     def monolithic_step(self, problem: CoupledProblem, step: LoadStep, d0: np.ndarray) -> StepOutcome:
@@ -256,9 +274,9 @@ class MonolithicSolver:
         if self.iqn is not None:
             X, r, ok, k, hist = self.iqn.solve(H if pre is None else Ht, X0)
             flow = flows[X.tobytes()]
-            problem.q_guess = flow.q
+            problem.remember_fluxes(flow.q)
             self._prev = (X[:n].copy(), step) if ok else None
-            reason = f"max |R| < cv after {k} iterations" if ok else f"iteration cap {k} reached"
+            reason = f"{self.test.describe()} after {k} iterations" if ok else f"iteration cap {k} reached"
             return StepOutcome(d=X[:n], flow=flow, converged=ok, reason=reason, iterations=k,
                                residual=hist[-1], history=hist)
 
@@ -268,7 +286,9 @@ class MonolithicSolver:
             Y, rmax = Ht(X)
             return X - Y, flows[X.tobytes()], rmax
 
-        run = snes_solve(residual, X0, self.method, self.cv, self.budget, self.options)
-        problem.q_guess = run.extra.q
+        if self._snes is None:
+            self._snes = PetscSolver(self.method, X0.size, self.options, self.cv, self.budget)
+        run = self._snes.solve(residual, X0)
+        problem.remember_fluxes(run.extra.q)
         self._prev = (run.x[:n].copy(), step) if run.code > 0 else None
-        return outcome_of(run, run.x[:n], run.extra, self.cv)
+        return outcome_of(run, run.x[:n], run.extra, self._snes.test)

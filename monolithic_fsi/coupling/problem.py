@@ -1,4 +1,4 @@
-"""The coupled problem of one scene: a wall, a flow model, and what every evaluation costs."""
+"""The coupled problem of one scene: a wall, a flow model, its warm start and what it costs."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -6,16 +6,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..fluid.base import FlowModel, FlowSolution
-from .interface import Wall, check_open
+from ..loading import LoadStep
+from ..wall.base import Wall, check_open
 
-
-@dataclass
-class LoadStep:
-    """The imposed quantities of one load step."""
-
-    Pe: float  # inlet pressure, Pa
-    Ps: float  # outlet pressure, Pa
-    P_ext: float  # water pressure, Pa
+__all__ = ["CoupledProblem", "Counters", "LoadStep", "StepOutcome"]
 
 
 @dataclass
@@ -31,39 +25,60 @@ class Counters:
 
 @dataclass
 class StepOutcome:
-    """What a solver returns for one load step."""
+    """What a step solver returns for one load step: the accepted interface displacement and the
+    flow on its geometry, judged by the same residual for every method."""
 
     d: np.ndarray
-    flow: FlowSolution  # the flow of the accepted iterate's geometry
+    flow: FlowSolution  # the flow of the accepted state's geometry
     converged: bool
     reason: str
     iterations: int
-    residual: float  # max |R| (m) at the end, on the same quantity for every method
+    residual: float  # max |R| (m) at the accepted state
     history: list[float] = field(default_factory=list)  # max |R| per iteration, m
 
 
 class CoupledProblem:
     """d = G(d) = wall.rest(P_ext) + wall.response(p(wall.gap(d))).
 
-    The flow is warm-started from the previous evaluation (its flux), so consecutive calls with
-    nearby d are cheap. ``last_flow`` is the flow of the latest evaluation.
+    The problem owns the warm start of the flow: every evaluation starts the flux root find from
+    the fluxes of the previous one (``flux_guess``), so consecutive calls with nearby d are cheap;
+    a solver that knows better fluxes hands them over with ``remember_fluxes``. ``last_flow`` is
+    the flow of the latest evaluation.
     """
 
-    def __init__(self, flow: FlowModel, wall: Wall, x: np.ndarray, h_floor: float | None = None):
-        self.flow, self.wall, self.x = flow, wall, np.asarray(x, dtype=float)
+    def __init__(self, flow: FlowModel, wall: Wall, h_floor: float | None = None):
+        self.flow, self.wall, self.x = flow, wall, wall.x
         # Inside an evaluation the gap is kept admissible: an iterate that would close the
         # channel is evaluated with h = max(h, h_floor), so every method can step back from it;
         # a converged state that needs the floor is a closure (check_closure).
         self.h_floor = h_floor
         self.counters = Counters()
-        self.q_guess: np.ndarray | None = None
+        self._flux_guess: np.ndarray | None = None
         self.last_flow: FlowSolution | None = None
         self._rest_cache: tuple[float, np.ndarray] | None = None
+
+    def fresh(self) -> "CoupledProblem":
+        """The same flow model and wall (the wall's factor is reused) with new counters and no warm
+        start at all (the flow model's own memory is cleared too), so that a method's cost does
+        not depend on what was solved before it."""
+        self.flow.reset_warm_start()
+        return CoupledProblem(self.flow, self.wall, h_floor=self.h_floor)
 
     @property
     def size(self) -> int:
         return self.wall.size
 
+    # -- warm start ---------------------------------------------------------------------------
+    @property
+    def flux_guess(self) -> np.ndarray | None:
+        """The fluxes (n_slices,) the next flow solve starts from, or None."""
+        return self._flux_guess
+
+    def remember_fluxes(self, q: np.ndarray | None) -> None:
+        """Start the next flow solves from the fluxes q (None: from the flow model's own guess)."""
+        self._flux_guess = None if q is None else np.array(q, dtype=float)
+
+    # -- evaluations --------------------------------------------------------------------------
     def rest(self, P_ext: float) -> np.ndarray:
         if self._rest_cache is None or self._rest_cache[0] != P_ext:
             self._rest_cache = (P_ext, self.wall.rest(P_ext))
@@ -79,9 +94,10 @@ class CoupledProblem:
         return np.maximum(h, self.h_floor)
 
     def solve_flow(self, d: np.ndarray, step: LoadStep) -> FlowSolution:
+        """The flow of the imposed drop on the geometry of d (a flux root find per slice)."""
         h = self.admissible_gap(d)
-        sol = self.flow.solve_pressure_drop(self.x, h, step.Pe, step.Ps, q_guess=self.q_guess)
-        self.q_guess = sol.q.copy()
+        sol = self.flow.solve_pressure_drop(self.x, h, step.Pe, step.Ps, q_guess=self._flux_guess)
+        self._flux_guess = sol.q.copy()
         self.counters.fluid_marches += sol.marches
         self.last_flow = sol
         return sol
@@ -99,13 +115,13 @@ class CoupledProblem:
         self.counters.G_calls += 1
         return self.rest(step.P_ext) + self.wall.response(sol.p)
 
+    def residual(self, d: np.ndarray, step: LoadStep) -> np.ndarray:
+        """R(d) = d - G(d), m."""
+        return d - self.G(d, step)
+
     def check_closure(self, d: np.ndarray) -> None:
         """Raise GapClosedError when the accepted state ``d`` closes the channel."""
         floor = 0.0 if self.h_floor is None else self.h_floor
         h = self.wall.gap(d, check=False)
         if not np.all(h > floor):
             check_open(h - floor, self.x, "coupled state (gap below the admissibility floor)")
-
-    def residual(self, d: np.ndarray, step: LoadStep) -> np.ndarray:
-        """R(d) = d - G(d), m."""
-        return d - self.G(d, step)

@@ -1,25 +1,35 @@
 """PETSc SNES on the fixed-point residual R(d) = d - G(d), through petsc4py.
 
-Any SNES type works (``coupling.method``: nrichardson, anderson, ngmres, qn, newtonls, newtontr);
-the Newton types use a matrix-free Jacobian (JFNK: finite differences of R along the Krylov
-directions, GMRES without preconditioner). Every PETSc option passes through: the scene's
-``coupling.petsc_options`` and the command line after ``--`` are put in PETSc's options database
-for the duration of the solve, then ``setFromOptions`` applies them (command line last wins).
+Every SNES type works as a coupling method (nrichardson, anderson, ngmres, qn, newtonls,
+newtontr); the Newton types use a matrix-free Jacobian (JFNK: finite differences of R along the
+Krylov directions, GMRES without preconditioner).
 
-Convergence is judged on the same quantity as the paper's segregated scheme: max |R| < cv (the
-largest displacement change of one more fixed-point pass), by our own convergence test; PETSc's
-reason is reported for every load step, and every exit is checked against our own residual
-(a quasi-Newton SNES can report convergence while the true residual is still large).
+PETSc's own machinery is used throughout: one SNES per load ramp under the options prefix
+``fsi_`` (reset between load steps, but for the Newton types: PetscSolver.solve), its options put into PETSc's database under that prefix for
+the ramp's lifetime and read by ``setFromOptions``: the method's defaults, then the scene's
+``coupling.petsc_options``, then the command line after ``--`` (parsed by PETSc itself,
+``parse_options``), the last winning. The convergence test is ours only in what it measures:
+max |R|, the same residual for every method of the package (a quasi-Newton SNES can report a
+small norm of its own while the true residual is still large); its tolerances are PETSc's,
+``-snes_atol`` (default: coupling.cv), ``-snes_rtol`` (default 0, relative to the first residual
+of the step), ``-snes_max_it`` (default: coupling.max_iterations) and
+``-snes_divergence_tolerance``. PETSc's converged reason is reported for every load step.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import shlex
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import SolverError
+from ..errors import InputError, SolverError
+from .criteria import ResidualTest
 from .problem import StepOutcome
+from .registry import StepSolver, register
 
+PREFIX = "fsi_"
+
+# our defaults for each SNES type (under the prefix; the scene and the command line override them)
 _DEFAULT_OPTIONS = {
     # Picard exactly: x <- x - R(x) = G(x), no line search
     "nrichardson": {"snes_linesearch_type": "basic"},
@@ -33,6 +43,7 @@ _DEFAULT_OPTIONS = {
                  # quasi-Newton model of the same Jacobian provides it
                  "snes_tr_qn": "same"},
 }
+SNES_TYPES = tuple(_DEFAULT_OPTIONS)
 NEWTON_TYPES = ("newtonls", "newtontr")
 
 
@@ -53,46 +64,24 @@ def reason_name(code: int) -> str:
     return str(code)
 
 
-def parse_petsc_args(args: list[str]) -> dict[str, str]:
-    """['-snes_type', 'qn', '-snes_monitor'] -> {'snes_type': 'qn', 'snes_monitor': ''}."""
-    out: dict[str, str] = {}
-    i = 0
-    while i < len(args):
-        key = args[i]
-        if not key.startswith("-"):
-            raise SolverError(f"PETSc option expected, got {key!r}", reason="bad PETSc arguments")
-        value = ""
-        if i + 1 < len(args) and not (args[i + 1].startswith("-") and not _is_number(args[i + 1])):
-            value = args[i + 1]
-            i += 1
-        out[key.lstrip("-")] = value
-        i += 1
-    return out
-
-
-def _is_number(text: str) -> bool:
+def parse_options(args: list[str] | tuple[str, ...]) -> dict[str, str]:
+    """PETSc command-line options (['-snes_type', 'qn', '-snes_monitor']) as a dict without the
+    dashes ({'snes_type': 'qn', 'snes_monitor': ''}), parsed by PETSc in a private database."""
+    args = list(args)
+    if not args:
+        return {}
+    if not args[0].startswith("-"):
+        raise InputError(f"PETSc options after --: {args[0]!r} is not an option (options start with '-', "
+                         "e.g. -snes_monitor)")
+    PETSc = petsc()
+    db = PETSc.Options.__new__(PETSc.Options)
+    db.create()
     try:
-        float(text)
-        return True
-    except ValueError:
-        return False
-
-
-class _Options:
-    """PETSc options set for the duration of one solve, then removed (no leaks between runs)."""
-
-    def __init__(self, values: dict[str, str]):
-        self.values = values
-        self.db = petsc().Options()
-
-    def __enter__(self):
-        for k, v in self.values.items():
-            self.db.setValue(k, v)
-        return self
-
-    def __exit__(self, *exc):
-        for k in self.values:
-            self.db.delValue(k)
+        db.insertString(" ".join(shlex.quote(a) for a in args))
+        parsed = db.getAll()
+    finally:
+        db.destroy()
+    return {k: "" if v is None else str(v) for k, v in parsed.items()}
 
 
 @dataclass
@@ -108,67 +97,124 @@ class SNESRun:
     rmax: float  # max |R| at x, the quantity of the convergence test
 
 
-def snes_solve(residual_fn, x0: np.ndarray, method: str, cv: float, max_it: int,
-               options: dict[str, str]) -> SNESRun:
-    """Solve residual_fn(x) = 0 with SNES ``method``; stop when max |residual| < cv.
+@dataclass
+class PetscSolver:
+    """One SNES of a given type and size for a whole load ramp, under the options prefix ``fsi_``.
 
-    ``residual_fn(x)`` returns (r, extra), or (r, extra, rmax) when the convergence test is on
-    another residual than r (a preconditioned residual r = J^-1 R, tested on max |R| = rmax).
-    Exceptions raised inside it (a closed gap, a flow solver failure) come out of this function
-    unchanged.
+    ``solve(residual_fn, x0)`` solves residual_fn(x) = 0. ``residual_fn(x)`` returns (r, extra),
+    or (r, extra, rmax) when the convergence test is on another residual than r (a preconditioned
+    residual r = J^-1 R, tested on max |R| = rmax). Exceptions raised inside it (a closed gap, a
+    flow solver failure) come out of ``solve`` unchanged.
     """
-    PETSc = petsc()
-    evaluated: dict[bytes, tuple[np.ndarray, object, float]] = {}  # (r, extra, max |R|) by iterate
-    history: list[float] = []
 
-    def function(snes, X, F):
+    method: str
+    size: int
+    options: dict[str, str]
+    atol: float
+    max_it: int
+    test: ResidualTest = field(init=False)
+
+    def __post_init__(self):
+        PETSc = petsc()
+        self._db = PETSc.Options(PREFIX)
+        for k, v in self.options.items():
+            self._db.setValue(k, v)
+        self._create()
+
+    def _create(self) -> None:
+        PETSc = petsc()
+        self._X = PETSc.Vec().createSeq(self.size, comm=PETSc.COMM_SELF)
+        self._F = self._X.duplicate()
+        snes = self.snes = PETSc.SNES().create(comm=PETSc.COMM_SELF)
+        snes.setOptionsPrefix(PREFIX)
+        snes.setType(self.method)
+        snes.setFunction(self._function, self._F)
+        snes.setTolerances(rtol=0.0, atol=self.atol, stol=0.0, max_it=self.max_it)
+        if self.method in NEWTON_TYPES:
+            snes.setUseMF(True)
+        try:
+            snes.setFromOptions()
+        except PETSc.Error as exc:
+            self.close()
+            raise InputError(f"PETSc options {self.options}: PETSc rejected them ({exc})") from None
+        # a type set from the options brings its own default iteration cap: ours unless the user set one
+        user = set(self.options)
+        rtol, atol, _, max_it = snes.getTolerances()
+        snes.setTolerances(max_it=max_it if "snes_max_it" in user else self.max_it,
+                           atol=atol if "snes_atol" in user else self.atol)
+        rtol, atol, _, max_it = snes.getTolerances()
+        self.test = ResidualTest(atol=atol, rtol=rtol)
+        self.divtol = float(snes.getDivergenceTolerance())
+        snes.setConvergenceTest(self._converged)
+        self._solves = 0
+
+    # -- PETSc callbacks ----------------------------------------------------------------------
+    def _function(self, snes, X, F):
         x = X.getArray(readonly=True).copy()
-        r, extra, rmax = _with_norm(residual_fn(x))
-        if len(evaluated) > 16:
-            evaluated.clear()
-        evaluated[x.tobytes()] = (r, extra, rmax)
+        r, extra, rmax = _with_norm(self._residual_fn(x))
+        if len(self._evaluated) > 16:
+            self._evaluated.clear()
+        self._evaluated[x.tobytes()] = (r, extra, rmax)
         F.setArray(r)
 
-    def converged(snes, it, norms):
-        at = evaluated.get(snes.getSolution().getArray(readonly=True).tobytes())
+    def _converged(self, snes, it, norms):
+        PETSc = petsc()
+        at = self._evaluated.get(snes.getSolution().getArray(readonly=True).tobytes())
         rmax = at[2] if at is not None else snes.getFunction()[0].norm(PETSc.NormType.INFINITY)
+        history = self._history
         if not np.isfinite(rmax):
             return PETSc.SNES.ConvergedReason.DIVERGED_FUNCTION_NANORINF
         if len(history) <= it:
             history.append(float(rmax))
-        if rmax < cv:
+        if self.test.met(rmax, history[0]):
             return PETSc.SNES.ConvergedReason.CONVERGED_FNORM_ABS
-        if rmax > 1e4 * max(history[0], cv):
+        if self.divtol > 0 and rmax > self.divtol * max(history[0], self.test.atol):
             return PETSc.SNES.ConvergedReason.DIVERGED_DTOL
         return PETSc.SNES.ConvergedReason.ITERATING
 
-    X = PETSc.Vec().createSeq(x0.size, comm=PETSc.COMM_SELF)
-    F = X.duplicate()
-    X.setArray(x0)
-    snes = PETSc.SNES().create(comm=PETSc.COMM_SELF)
-    try:
-        with _Options(options):
-            snes.setType(method)
-            snes.setFunction(function, F)
-            snes.setTolerances(rtol=0.0, atol=0.0, stol=0.0, max_it=max_it)
-            snes.setConvergenceTest(converged)
-            if method in NEWTON_TYPES:
-                snes.setUseMF(True)
-            snes.setFromOptions()
-            try:
-                snes.solve(None, X)
-            except PETSc.Error as exc:  # an exception raised in our callback comes back chained
-                if isinstance(exc.__cause__, Exception) and not isinstance(exc.__cause__, PETSc.Error):
-                    raise exc.__cause__ from None
-                raise SolverError(f"PETSc error in SNES {method}: {exc}", reason="PETSc error",
-                                  history=history) from exc
-        code, iterations = int(snes.getConvergedReason()), int(snes.getIterationNumber())
-    finally:
-        snes.destroy()
-    x = X.getArray().copy()
-    # check the exit against our own residual (evaluate it if PETSc never did at this x)
-    r, extra, rmax = evaluated[x.tobytes()] if x.tobytes() in evaluated else _with_norm(residual_fn(x))
-    return SNESRun(x=x, code=code, iterations=iterations, history=history, r=r, extra=extra, rmax=rmax)
+    # -- solves -------------------------------------------------------------------------------
+    def solve(self, residual_fn, x0: np.ndarray) -> SNESRun:
+        PETSc = petsc()
+        if self._solves and self.method not in NEWTON_TYPES:
+            # a new load step: no history of the previous one. The matrix-free Newton types are not
+            # reset: PETSc 3.26's SNESReset loses their matrix-free Jacobian (the next solve stops
+            # with DIVERGED_LINEAR_SOLVE), and they keep no history between solves anyway
+            self.snes.reset()
+        self._solves += 1
+        self._residual_fn = residual_fn
+        self._evaluated: dict[bytes, tuple[np.ndarray, object, float]] = {}
+        self._history: list[float] = []
+        self._X.setArray(x0)
+        try:
+            self.snes.solve(None, self._X)
+        except PETSc.Error as exc:  # an exception raised in our callback comes back chained
+            # a solve aborted inside a callback leaves PETSc's objects mid-iteration (the iterate
+            # locked for reading): the next load step gets new ones
+            self._destroy_objects()
+            self._create()
+            if isinstance(exc.__cause__, Exception) and not isinstance(exc.__cause__, PETSc.Error):
+                raise exc.__cause__ from None
+            raise SolverError(f"PETSc error in SNES {self.method}: {exc}", reason="PETSc error",
+                              history=self._history) from exc
+        code, iterations = int(self.snes.getConvergedReason()), int(self.snes.getIterationNumber())
+        x = self._X.getArray().copy()
+        # check the exit against our own residual (evaluate it if PETSc never did at this x)
+        r, extra, rmax = self._evaluated[x.tobytes()] if x.tobytes() in self._evaluated else \
+            _with_norm(residual_fn(x))
+        return SNESRun(x=x, code=code, iterations=iterations, history=list(self._history), r=r, extra=extra,
+                       rmax=rmax)
+
+    def _destroy_objects(self) -> None:
+        for obj in ("snes", "_X", "_F"):
+            if getattr(self, obj, None) is not None:
+                getattr(self, obj).destroy()
+                setattr(self, obj, None)
+
+    def close(self) -> None:
+        """Destroy the SNES and take its options out of PETSc's database."""
+        self._destroy_objects()
+        for k in self.options:
+            self._db.delValue(k)
 
 
 def _with_norm(result: tuple) -> tuple:
@@ -176,36 +222,45 @@ def _with_norm(result: tuple) -> tuple:
     return r, extra, true_norm[0] if true_norm else float(np.max(np.abs(r)))
 
 
-def outcome_of(run: SNESRun, d: np.ndarray, flow, cv: float) -> StepOutcome:
+def outcome_of(run: SNESRun, d: np.ndarray, flow, test: ResidualTest) -> StepOutcome:
     rmax = run.rmax
-    ok = run.code > 0 and rmax < cv
+    ok = run.code > 0 and test.met(rmax, run.history[0] if run.history else None)
     reason = reason_name(run.code)
     if run.code > 0 and not ok:
-        reason += f" (rejected: own residual max|R| = {rmax:.3e} m >= cv)"
+        reason += f" (rejected: own residual max|R| = {rmax:.3e} m, not {test.describe()})"
     return StepOutcome(d=d, flow=flow, converged=ok, reason=reason, iterations=run.iterations, residual=rmax,
                        history=run.history)
 
 
-def merged_options(method: str, options: dict | None, extra_args: list[str] | None) -> dict[str, str]:
-    """Our defaults for the method, then the scene's options, then the command line (last wins)."""
-    merged = dict(_DEFAULT_OPTIONS.get(method, {}))
-    merged.update(options or {})
-    merged.update(parse_petsc_args(extra_args or []))
-    return merged
+def merged_options(method: str, options: dict | None) -> dict[str, str]:
+    """Our defaults for the SNES type, then the given options (the scene's, with the command
+    line's merged in), the last winning."""
+    return {**_DEFAULT_OPTIONS.get(method, {}), **{k: str(v) for k, v in (options or {}).items()}}
 
 
-class SNESFixedPoint:
-    """SNES on R(d) = d - G(d); ``solve_step`` solves one load step from ``d0``."""
+class SNESFixedPoint(StepSolver):
+    """SNES of type ``snes_type`` on R(d) = d - G(d), optionally left-preconditioned by a model
+    Jacobian (SNES then sees J^-1 R; the test stays on max |R|)."""
 
-    def __init__(self, method: str, cv: float, max_it: int, options: dict[str, str] | None = None,
-                 extra_args: list[str] | None = None, jacobian: str = "none"):
-        self.method, self.cv, self.max_it = method, cv, max_it
-        self.options = merged_options(method, options, extra_args)
-        self.pre = None
-        if jacobian != "none":
-            from .model_jacobian import StepPreconditioner
+    @dataclass(frozen=True)
+    class Settings:
+        cv: float = 1e-6
+        max_iterations: int = 50
+        jacobian: str = "none"
+        petsc_options: dict = field(default_factory=dict)
 
-            self.pre = StepPreconditioner()
+    def __init__(self, settings, snes_type: str):
+        from .model_jacobian import make_preconditioner
+
+        super().__init__(settings)
+        self.snes_type = snes_type
+        self.options = merged_options(snes_type, settings.petsc_options)
+        self.pre = make_preconditioner(settings.jacobian)
+        self._solver: PetscSolver | None = None
+
+    def start(self, problem) -> None:
+        self._solver = PetscSolver(self.snes_type, problem.size, self.options, self.settings.cv,
+                                   self.settings.max_iterations)
 
     def solve_step(self, problem, step, d0: np.ndarray) -> StepOutcome:
         if self.pre is not None:
@@ -218,5 +273,14 @@ class SNESFixedPoint:
             # nonlinear left preconditioning: SNES sees J^-1 R, the test is on max |R|
             return self.pre.apply(d, R, problem.last_flow), problem.last_flow, float(np.max(np.abs(R)))
 
-        run = snes_solve(residual, d0, self.method, self.cv, self.max_it, self.options)
-        return outcome_of(run, run.x, run.extra, self.cv)
+        run = self._solver.solve(residual, d0)
+        return outcome_of(run, run.x, run.extra, self._solver.test)
+
+    def close(self) -> None:
+        if self._solver is not None:
+            self._solver.close()
+            self._solver = None
+
+
+for _type in SNES_TYPES:
+    register(_type, inner=True, snes_type=_type)(SNESFixedPoint)

@@ -19,7 +19,7 @@ from ..errors import InputError
 
 @dataclass(frozen=True)
 class Fluid:
-    """Air properties. Defaults: standard air near 20 C (assumed, DESIGN.md section 1)."""
+    """Air properties. Defaults: standard air near 20 C (assumed, docs/assumptions.md)."""
 
     rho: float = 1.2  # kg/m^3
     nu: float = 1.5e-5  # kinematic viscosity, m^2/s
@@ -62,18 +62,29 @@ def stack_solutions(sols: list[FlowSolution], info: dict | None = None) -> FlowS
 
 
 class FlowModel(ABC):
-    """A steady 2D channel-flow model.
+    """A steady 2D channel-flow model: the contract every flow model of the package keeps.
 
-    ``solve_pressure_drop`` imposes p(x[0]) = p_in and p(x[-1]) = p_out on every slice and finds
-    each slice's flux; ``solve_flux`` imposes the flux. ``q_guess`` (shape (ns,)) is a warm
-    start for the flux root find, typically the previous call's ``q``.
+    * ``fluid`` (a :class:`Fluid`) and ``name`` are attributes of every model.
+    * ``stations(x_in, x_out)``: the stations x (m) on which the model wants the gap.
+    * ``solve_pressure_drop(x, h, p_in, p_out, q_guess=None)`` imposes p(x[0]) = p_in and
+      p(x[-1]) = p_out on every slice of ``h`` (shape (n_slices, nx)) and finds each slice's flux.
+      p_in > p_out gives q > 0; p_in < p_out reversed flow, q < 0 (the mirrored channel); p_in =
+      p_out no flow, q = 0 and p = p_in everywhere, with no march. ``q_guess`` (n_slices,) is an
+      optional start of the flux root find; a model may also keep its own warm start.
+    * ``solve_flux(x, h, q, p_in=0.0)`` imposes the fluxes (scalar or (n_slices,), of either sign,
+      slices flowing both ways allowed) and the inlet pressure, no root find.
+    * Both return a :class:`FlowSolution` on the given stations; ``marches`` counts the single-slice
+      flow solves spent (the cost the coupling reports). Bad input raises InputError; a flow the
+      model cannot solve raises SolverError with its reason.
+    * ``reset_warm_start()`` forgets what earlier solves left for later ones, so that a run's cost
+      does not depend on what was solved before it.
     """
 
     name: str = "abstract"
+    fluid: Fluid
 
     def reset_warm_start(self) -> None:
-        """Forget what earlier solves left for the next one (flux guesses, curvature models), so
-        that a run's cost does not depend on what was solved before it. Stateless models: no-op."""
+        """Forget the warm start of earlier solves (stateless models: nothing to forget)."""
 
     @abstractmethod
     def stations(self, x_in: float, x_out: float) -> np.ndarray:
@@ -82,12 +93,33 @@ class FlowModel(ABC):
     @abstractmethod
     def solve_pressure_drop(self, x: np.ndarray, h: np.ndarray, p_in: float, p_out: float,
                             q_guess: np.ndarray | None = None) -> FlowSolution:
-        ...
+        """The flow of every slice for the imposed inlet and outlet pressures (Pa)."""
 
     @abstractmethod
     def solve_flux(self, x: np.ndarray, h: np.ndarray, q: np.ndarray | float,
                    p_in: float = 0.0) -> FlowSolution:
-        ...
+        """The flow of every slice for the imposed fluxes (m^2/s) and inlet pressure (Pa)."""
+
+
+def no_flow(x: np.ndarray, h: np.ndarray, p: float, info: dict | None = None) -> FlowSolution:
+    """The solution of an imposed drop of zero: no flux, the pressure p everywhere, no march."""
+    ns = h.shape[0]
+    return FlowSolution(x=x, p=np.full(h.shape, float(p)), q=np.zeros(ns), tau_lower=np.zeros(h.shape),
+                        tau_upper=np.zeros(h.shape), separation_x=[[] for _ in range(ns)],
+                        reattachment_x=[[] for _ in range(ns)], marches=0, info=dict(info or {}))
+
+
+def mirror_solution(sol: FlowSolution, shift) -> FlowSolution:
+    """Map a solution on the mirrored channel (x -> -x, stations reversed) back to the original
+    channel, adding ``shift`` (Pa, scalar or per slice) to the pressure: how every model solves a
+    flow towards the inlet with its forward solver."""
+    shift = np.asarray(shift, dtype=float).reshape(-1, 1) if np.ndim(shift) else shift
+    return FlowSolution(
+        x=-sol.x[::-1], p=sol.p[:, ::-1] + shift, q=-sol.q, tau_lower=-sol.tau_lower[:, ::-1],
+        tau_upper=-sol.tau_upper[:, ::-1],
+        separation_x=[sorted(-s for s in row) for row in sol.separation_x],
+        reattachment_x=[sorted(-s for s in row) for row in sol.reattachment_x],
+        marches=sol.marches, info=dict(sol.info, mirrored=True))
 
 
 def check_channel(x: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

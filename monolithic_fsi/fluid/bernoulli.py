@@ -15,17 +15,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from scipy.integrate import cumulative_trapezoid
+
 from ..errors import InputError
-from .base import FlowModel, FlowSolution, Fluid, check_channel, stack_solutions
+from .base import FlowModel, FlowSolution, Fluid, check_channel, mirror_solution, stack_solutions
 
 
 NARROWEST_RTOL = 1e-7  # gaps within this relative distance of the minimum count as the minimum
-
-
-def _cumulative_trapezoid(f: np.ndarray, x: np.ndarray) -> np.ndarray:
-    out = np.zeros_like(f)
-    out[..., 1:] = np.cumsum(0.5 * (f[..., 1:] + f[..., :-1]) * np.diff(x), axis=-1)
-    return out
 
 
 class Bernoulli(FlowModel):
@@ -48,7 +44,7 @@ class Bernoulli(FlowModel):
         i_s = h.shape[1] - 1 - np.argmax(narrowest[:, ::-1], axis=1)
         rows = np.arange(h.shape[0])
         a = 0.5 * self.fluid.rho * (1.0 / h[rows, i_s] ** 2 - 1.0 / h[:, 0] ** 2)
-        friction = _cumulative_trapezoid(1.0 / h**3, x) if self.viscous else np.zeros_like(h)
+        friction = cumulative_trapezoid(1.0 / h**3, x, axis=-1, initial=0) if self.viscous else np.zeros_like(h)
         b = 12.0 * self.fluid.mu * friction[rows, i_s]
         return a, b, i_s, friction
 
@@ -76,7 +72,7 @@ class Bernoulli(FlowModel):
                                    info={"model": self.name})
         if np.any(q < 0):
             sol = self.solve_flux(-x[::-1], h[:, ::-1], -q, p_in=0.0)
-            return _mirror(sol, shift=p_in - sol.p[:, -1])
+            return mirror_solution(sol, shift=p_in - sol.p[:, -1])
         _, _, i_s, friction = self._coefficients(x, h)
         return self._solution(x, h, q, p_in, i_s, friction)
 
@@ -85,7 +81,7 @@ class Bernoulli(FlowModel):
         dp = p_in - p_out
         if dp < 0:
             sol = self.solve_pressure_drop(-x[::-1], h[:, ::-1], p_out, p_in)
-            return _mirror(sol, shift=0.0)
+            return mirror_solution(sol, shift=0.0)
         a, b, i_s, friction = self._coefficients(x, h)
         if dp == 0:
             q = np.zeros(h.shape[0])
@@ -98,14 +94,3 @@ class Bernoulli(FlowModel):
             # dp = a q^2 + b q, the positive root written to avoid cancellation when a -> 0
             q = 2.0 * dp / (b + np.sqrt(b * b + 4.0 * a * dp))
         return self._solution(x, h, q, p_in, i_s, friction)
-
-
-def _mirror(sol: FlowSolution, shift) -> FlowSolution:
-    """Map a solution on the mirrored channel (x -> -x, reversed) back to the original one."""
-    shift = np.asarray(shift, dtype=float).reshape(-1, 1) if np.ndim(shift) else shift
-    return FlowSolution(
-        x=-sol.x[::-1], p=sol.p[:, ::-1] + shift, q=-sol.q, tau_lower=-sol.tau_lower[:, ::-1],
-        tau_upper=-sol.tau_upper[:, ::-1],
-        separation_x=[sorted(-s for s in row) for row in sol.separation_x],
-        reattachment_x=[sorted(-s for s in row) for row in sol.reattachment_x],
-        marches=sol.marches, info=dict(sol.info, mirrored=True))

@@ -45,7 +45,8 @@ def x_grid(x_in: float, x_out: float, nx: int, cluster: float = 0.0,
 
     x = x_in + xc (1 + sinh(b (s - B)) / sinh(b B)), xc = x_center - x_in, with B chosen so that
     s = 1 lands on x_out. The spacing is smallest at x_center; the ratio of the largest to the
-    smallest step is about cosh(b (1 - B)) (b = 3: ~5-10 on the replica).
+    smallest step is about cosh(b (1 - B)) (b = 3: about 2.4 on the replica's stations around
+    x = 0; cosh(b), about 10, when x_center is an end of the interval).
     """
     if int(nx) != nx or nx < 3:
         raise InputError(f"RNSP x grid: nx must be an integer >= 3, got {nx!r}")

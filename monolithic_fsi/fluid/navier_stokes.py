@@ -35,19 +35,14 @@ from skfem import (MeshTri1, MeshTri2, ElementTriP1, ElementTriP2, ElementVector
 from skfem.helpers import grad, div, dot, ddot, mul
 
 from ..errors import InputError, SolverError
-from .base import Fluid, FlowModel, FlowSolution, check_channel, sign_changes, stack_solutions
+from .base import (Fluid, FlowModel, FlowSolution, check_channel, mirror_solution, no_flow, sign_changes,
+                   stack_solutions)
 
-__all__ = ["solve_navier_stokes", "NavierStokesModel", "replica_gap"]
+__all__ = ["solve_navier_stokes", "NavierStokesModel"]
 
 
 # --------------------------------------------------------------------------------------------
 # geometry helpers
-
-
-def replica_gap(x, hc: float = 1.84e-3, R: float = 24.5e-3):
-    """Undeformed gap of the replica slice: h = hc + R - sqrt(R^2 - x^2) (m)."""
-    x = np.asarray(x, dtype=float)
-    return hc + R - np.sqrt(np.maximum(R * R - x * x, 0.0))
 
 
 def _wall_function(x: np.ndarray, h, h_interp: str) -> Callable[[np.ndarray], np.ndarray]:
@@ -337,8 +332,9 @@ def _newton(ch: _Channel, z, Re, tol, max_iter, history, damped=False):
 
     Undamped (default): full steps, abandoned when the rms residual exceeds 1e3 times the
     initial one or is not finite (full steps may raise the residual for a few iterations
-    before the quadratic phase: seen at Re 100-200 on the replica). Damped: backtracking on the
-    rms residual (used as a fallback)."""
+    before the quadratic phase, so a rise alone is no failure: seen at Re 100-200 on the
+    replica, docs/navier_stokes.md). Damped: backtracking on the rms residual (used as a
+    fallback)."""
     F, M = ch.residual_jacobian(z, Re)
     r, rmax = _rnorm(F), float(np.max(np.abs(F)))
     r0 = r
@@ -465,7 +461,7 @@ def solve_navier_stokes(x, h, q: float, fluid: Fluid = Fluid(), *, p_in: float =
     re_start, re_factor, re_step : continuation Stokes -> re_start -> ... -> Re, each step
         Re <- min(Re * re_factor, Re + re_step) (halved on Newton failure).
     predictor : secant extrapolation of the last two steps as the Newton start (off by default:
-        it did not help on the replica).
+        it did not help on the replica, docs/navier_stokes.md).
     curved : isoparametric (quadratic) geometry, the wall exact at vertices and edge midpoints;
         False: straight-sided triangles (wall error h'' dx^2 / 8 between vertices).
     sequencing : solve on the mesh (nx/2, ny/2) first (recursively while ny/2 >= seq_min_ny, nx
@@ -606,38 +602,50 @@ def solve_navier_stokes(x, h, q: float, fluid: Fluid = Fluid(), *, p_in: float =
 class NavierStokesModel(FlowModel):
     """FlowModel wrapper of :func:`solve_navier_stokes` (reference use only: slow).
 
-    ``solve_pressure_drop`` finds q by a secant iteration on the pressure drop, each step a full
-    Navier-Stokes solve warm-started from the previous one.
+    ``solve_pressure_drop`` finds q by a secant iteration on the pressure drop (to the relative
+    tolerance ``rtol`` within ``max_iter`` solves), each step a full Navier-Stokes solve
+    warm-started from the previous one; a drop towards the inlet is solved on the mirrored channel.
     """
 
     name = "navier_stokes"
 
-    def __init__(self, fluid: Fluid = Fluid(), n_stations: int = 201, **options):
+    def __init__(self, fluid: Fluid = Fluid(), n_stations: int = 201, rtol: float = 1e-4, max_iter: int = 20,
+                 **options):
         self.fluid = fluid
         self.n_stations = int(n_stations)
+        self.rtol, self.max_iter = float(rtol), int(max_iter)
         self.options = options
 
     def stations(self, x_in: float, x_out: float) -> np.ndarray:
         return np.linspace(x_in, x_out, self.n_stations)
 
     def solve_flux(self, x, h, q, p_in: float = 0.0) -> FlowSolution:
-        q = np.atleast_1d(np.asarray(q, dtype=float))
         x, hs = check_channel(x, h)
-        if q.size == 1:
-            return solve_navier_stokes(x, hs, float(q[0]), self.fluid, p_in=p_in, **self.options)
-        sols = [solve_navier_stokes(x, hs[k], float(q[k]), self.fluid, p_in=p_in, **self.options)
-                for k in range(hs.shape[0])]
-        return stack_solutions(sols, info={"slices": [s.info for s in sols]})
-
-    def solve_pressure_drop(self, x, h, p_in, p_out, q_guess=None, rtol: float = 1e-4,
-                            max_iter: int = 20) -> FlowSolution:
-        x, hs = check_channel(x, h)
-        dp = p_in - p_out
-        if dp <= 0:
-            raise InputError(f"p_in - p_out: need > 0 Pa (forward flow), got {dp!r}")
+        q = np.broadcast_to(np.asarray(q, dtype=float), (hs.shape[0],))
         sols = []
         for k in range(hs.shape[0]):
-            if q_guess is not None:
+            if q[k] == 0:
+                sols.append(no_flow(x, hs[k:k + 1], p_in))
+            elif q[k] > 0:
+                sols.append(solve_navier_stokes(x, hs[k], float(q[k]), self.fluid, p_in=p_in, **self.options))
+            else:
+                s = solve_navier_stokes(-x[::-1], hs[k, ::-1], float(-q[k]), self.fluid, p_in=0.0, **self.options)
+                sols.append(mirror_solution(s, shift=p_in - s.p[0, -1]))
+        if len(sols) == 1:
+            return sols[0]
+        return stack_solutions(sols, info={"slices": [s.info for s in sols]})
+
+    def solve_pressure_drop(self, x, h, p_in, p_out, q_guess=None) -> FlowSolution:
+        x, hs = check_channel(x, h)
+        dp = p_in - p_out
+        if dp == 0:
+            return no_flow(x, hs, p_in)
+        if dp < 0:
+            guess = None if q_guess is None else -np.asarray(q_guess, dtype=float)
+            return mirror_solution(self.solve_pressure_drop(-x[::-1], hs[:, ::-1], p_out, p_in, guess), shift=0.0)
+        sols = []
+        for k in range(hs.shape[0]):
+            if q_guess is not None and float(np.atleast_1d(q_guess)[min(k, np.size(q_guess) - 1)]) > 0:
                 qa = float(np.atleast_1d(q_guess)[min(k, np.size(q_guess) - 1)])
             else:  # Poiseuille estimate on the narrowest part
                 hm = float(hs[k].min())
@@ -654,8 +662,8 @@ class NavierStokesModel(FlowModel):
             sa, fa = drop(qa)
             qb = qa * np.sqrt(dp / fa) if fa > 0 else 0.5 * qa  # inertial scaling dp ~ q^2
             sb, fb = drop(qb, sa.info["state"])
-            for _ in range(max_iter):
-                if abs(fb - dp) <= rtol * dp:
+            for _ in range(self.max_iter):
+                if abs(fb - dp) <= self.rtol * dp:
                     break
                 qn = qb + (dp - fb) * (qb - qa) / (fb - fa) if fb != fa else qb * 1.01
                 qn = float(np.clip(qn, 0.5 * qb, 2.0 * qb))

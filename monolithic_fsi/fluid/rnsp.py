@@ -59,7 +59,7 @@ class RNSP(FlowModel):
     return_field : put u (ns, nx, ny) in m/s and eta in FlowSolution.info
     warm_start : reuse the previous solution of the same shape (q guess; global initial guess)
     parallel : march the slices on several threads (numba prange); off by default: it was
-        slower on the shared 2-core test machine (docs/rnsp.md)
+        slower on a shared 2-core machine (measured: docs/rnsp.md)
     """
 
     name = "rnsp"
@@ -258,7 +258,8 @@ class RNSP(FlowModel):
         """
         n_grid = x.size * self.eta.size
         if self.solver == "auto" and n_grid > AUTO_GLOBAL_MAX_POINTS:
-            # the sparse LU of the whole grid grows past several GB on the paper's 2000 x 1000
+            # the sparse LU of the whole grid outgrows the machine's memory on the paper's
+            # 2000 x 1000 (measured: docs/stability.md, bug 0)
             raise SolverError(f"RNSP march failed and the grid ({x.size} x {self.eta.size} = {n_grid} points) is "
                               f"too large for the automatic global fallback (at most {AUTO_GLOBAL_MAX_POINTS}); "
                               "use a coarser grid, or flow.solver = 'global' explicitly", reason="march failed")
@@ -407,7 +408,7 @@ class RNSP(FlowModel):
         return W
 
     # ------------------------------------------------------------------------------ public
-    def solve_flux(self, x, h, q, p_in: float = 0.0, return_field: bool | None = None) -> FlowSolution:
+    def solve_flux(self, x, h, q, p_in: float = 0.0) -> FlowSolution:
         x, h = check_channel(x, h)
         ns, nx = h.shape
         q = np.broadcast_to(np.asarray(q, dtype=float), (ns,)).copy() if np.ndim(q) == 0 else np.asarray(q, dtype=float)
@@ -417,7 +418,7 @@ class RNSP(FlowModel):
             raise InputError("RNSP solve_flux: q has non-finite values")
         if not np.isfinite(p_in):
             raise InputError(f"RNSP solve_flux: p_in must be finite, got {p_in!r}")
-        field = self.return_field if return_field is None else bool(return_field)
+        field = self.return_field
         t0 = time.perf_counter()
         out = _Empty(ns, nx, self.eta.size, field)
         info = dict(solver=[""] * ns, model="rnsp", grid=(nx, self.ny), x_order=self.x_order,
@@ -523,8 +524,7 @@ class RNSP(FlowModel):
             self._warm[(x.size, self.eta.size, k)] = dict(x=x.copy(), u=g["u"], W=g["W"],
                                                           p=g["p"], q=g["q"])
 
-    def solve_pressure_drop(self, x, h, p_in: float, p_out: float, q_guess=None,
-                            return_field: bool | None = None) -> FlowSolution:
+    def solve_pressure_drop(self, x, h, p_in: float, p_out: float, q_guess=None) -> FlowSolution:
         x, h = check_channel(x, h)
         ns, nx = h.shape
         if not (np.isfinite(p_in) and np.isfinite(p_out)):
@@ -533,7 +533,7 @@ class RNSP(FlowModel):
             q_guess = np.broadcast_to(np.asarray(q_guess, dtype=float), (ns,)).copy()
             if not np.all(np.isfinite(q_guess)):
                 raise InputError("RNSP solve_pressure_drop: q_guess has non-finite values")
-        field = self.return_field if return_field is None else bool(return_field)
+        field = self.return_field
         t0 = time.perf_counter()
         out = _Empty(ns, nx, self.eta.size, field)
         info = dict(solver=[""] * ns, model="rnsp", grid=(nx, self.ny), x_order=self.x_order,

@@ -1,0 +1,67 @@
+"""What every scene command shares: its arguments, loading the scene, number lists."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..errors import InputError
+
+
+def add_scene_arguments(p: argparse.ArgumentParser, *, output_dir: bool = True) -> None:
+    """The scene (a TOML file or a built-in name, default the replica), ``--set``, ``--preset``,
+    ``--output-dir`` and ``-q``; PETSc options go after a lone ``--``."""
+    p.add_argument("scene", nargs="?", default=None,
+                   help="scene TOML file or built-in name (default: the built-in replica)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override a scene value (TOML literal), e.g. --set wall.E=2e6; repeatable")
+    p.add_argument("--preset", default=None, help="a named preset of the scene file ([presets.NAME]), e.g. fast")
+    if output_dir:
+        p.add_argument("--output-dir", default=None, help="directory for the results (default: output.directory)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+
+
+def load(args, petsc_args=(), overrides=None):
+    """The scene of the arguments, with the PETSc options after ``--`` merged into
+    coupling.petsc_options (they win) and ``--output-dir`` into output.directory; the fidelity
+    warnings go to stderr."""
+    from ..coupling.snes import parse_options
+    from ..scene import fidelity_warnings, load_scene, with_values
+
+    scene = load_scene(args.scene, list(args.overrides if overrides is None else overrides), preset=args.preset)
+    changes = {}
+    if petsc_args:
+        changes["coupling"] = {"petsc_options": {**scene.coupling.petsc_options, **parse_options(petsc_args)}}
+    if getattr(args, "output_dir", None):
+        changes["output"] = {"directory": args.output_dir}
+    if changes:
+        scene = with_values(scene, **changes)
+    for message in fidelity_warnings(scene):
+        print(f"warning: {message}", file=sys.stderr)
+    return scene
+
+
+def progress_of(args):
+    from ..progress import Progress
+
+    return Progress(not args.quiet)
+
+
+def floats(text: str, name: str) -> tuple[float, ...]:
+    """A comma-separated list of numbers given to an option."""
+    try:
+        vals = tuple(float(t) for t in text.split(",") if t.strip())
+    except ValueError:
+        raise InputError(f"{name} {text!r}: expected comma-separated numbers") from None
+    if not vals:
+        raise InputError(f"{name} {text!r}: empty")
+    return vals
+
+
+def wrote(paths) -> None:
+    for path in paths:
+        print(f"wrote {path}", file=sys.stderr)
+
+
+def output_dir(args, scene) -> Path:
+    return Path(args.output_dir or scene.output.directory)

@@ -1,0 +1,54 @@
+"""``monolithic-fsi compare``: coupling methods (and slice counts) side by side on one scene."""
+from __future__ import annotations
+
+from .common import add_scene_arguments, load, output_dir, progress_of, wrote
+
+
+def cmd_compare(args, petsc_args) -> int:
+    from ..coupling.registry import method_spec
+    from ..errors import InputError
+    from ..studies.compare import compare_methods, compare_slices, methods_table, slices_table
+
+    scene = load(args, petsc_args)
+    progress = progress_of(args)
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    for m in methods + [args.ref_method]:
+        method_spec(m)
+    try:
+        counts = sorted(int(n) for n in args.slices.split(",") if n.strip()) if args.slices else []
+    except ValueError:
+        raise InputError(f"--slices {args.slices!r}: expected comma-separated whole numbers, e.g. 5,10") from None
+    for n in counts:
+        if not 1 <= n <= 200:
+            raise InputError(f"--slices: {n} slices, allowed range [1, 200]")
+    if not args.ref_factor > 0:
+        raise InputError(f"--ref-factor {args.ref_factor:g}: must be > 0")
+    out = output_dir(args, scene)
+    if methods:
+        ref, runs = compare_methods(scene, methods, ref_method=args.ref_method, ref_factor=args.ref_factor,
+                                    progress=progress)
+        table = methods_table(ref, runs)
+        print(f"# {scene.name}: coupling methods, cv = {scene.coupling.cv:g} m; differences against "
+              f"{ref.label} ({ref.wall_time_s:.2f} s)\n")
+        print(table.markdown())
+        wrote(table.write(out, f"{scene.name}_compare"))
+    if counts:
+        table = slices_table(compare_slices(scene, counts, progress=progress))
+        print(f"# {scene.name}: slice counts ({scene.coupling.method})\n")
+        print(table.markdown())
+        wrote(table.write(out, f"{scene.name}_slices"))
+    return 0
+
+
+def register(subparsers) -> None:
+    from ..studies.compare import DEFAULT_METHODS
+
+    p = subparsers.add_parser("compare", help="coupling methods (and slice counts) side by side on one scene")
+    add_scene_arguments(p)
+    p.add_argument("--methods", default=",".join(DEFAULT_METHODS),
+                   help="comma-separated coupling methods, METHOD+bernoulli for the method preconditioned "
+                        "by the model Jacobian, monolithic:INNER for its inner solver (default: %(default)s)")
+    p.add_argument("--slices", default="", help="comma-separated slice counts to compare, e.g. 5,10")
+    p.add_argument("--ref-method", default="anderson", help="method of the reference solution")
+    p.add_argument("--ref-factor", type=float, default=1e3, help="the reference uses cv / this factor")
+    p.set_defaults(func=cmd_compare)

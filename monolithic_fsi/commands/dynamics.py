@@ -1,0 +1,61 @@
+"""``monolithic-fsi stability`` and ``monolithic-fsi dynamic``: the wall's dynamics about the
+quasi-static solution (docs/dynamics.md)."""
+from __future__ import annotations
+
+import numpy as np
+
+from .common import add_scene_arguments, load, output_dir, progress_of, wrote
+
+
+def cmd_stability(args, petsc_args) -> int:
+    from ..dynamics.run import run_stability
+    from ..outputs import write_stability
+
+    scene = load(args, petsc_args)
+    res = run_stability(scene, progress_of(args))
+    print(f"# {scene.name}: linear stability of the equilibria ({res.flow_model}, {res.dynamics['modes']} modes, "
+          f"zeta = {res.dynamics['zeta']:g}, added mass {res.model['added_mass_per_area']:.3g} kg/m^2)")
+    print(f"{'Pe (Pa)':>9} {'Ps (Pa)':>8} {'A_c (mm2)':>10} {'max Re (1/s)':>13} {'f (Hz)':>8}")
+    for r in res.curve:
+        print(f"{r.Pe:9.1f} {r.Ps:8.1f} {r.A_c * 1e6:10.4f} {r.max_real:13.5g} {r.freq_Hz:8.2f}")
+    on = res.onset
+    if on:
+        print(f"onset: Pe = {on.Pe:.1f} Pa ({on.kind}, {on.freq_Hz:.1f} Hz), between "
+              f"{on.bracket[0]:g} and {on.bracket[1]:g} Pa")
+    else:
+        print(f"onset: none up to Pe = {res.curve[-1].Pe:g} Pa (every equilibrium is stable)")
+    wrote(write_stability(res, scene, output_dir(args, scene)))
+    return 0
+
+
+def cmd_dynamic(args, petsc_args) -> int:
+    from ..dynamics.run import run_dynamic
+    from ..dynamics.stability import stability_curve
+    from ..outputs import write_dynamic
+
+    scene = load(args, petsc_args)
+    res = run_dynamic(scene, progress_of(args))
+    qs = None
+    if scene.output.png and args.with_stability:
+        qs = stability_curve(res.reduced, np.linspace(0, scene.loading.Pe_max, scene.dynamics.stability_points))
+    wrote(write_dynamic(res, scene, output_dir(args, scene), qs))
+    s = res.ida
+    last = res.samples[-1]
+    print(f"{scene.name}: dynamic run to t = {last.t:g} s, {s['steps']} IDA steps, {s['residual_evaluations']} "
+          f"residual and {s['jacobian_evaluations']} Jacobian evaluations, {s['flow_solves']} flow solves, "
+          f"{res.wall_time_s:.1f} s")
+    print(f"last sample: Pe = {last.Pe:g} Pa, A_c = {last.A_c * 1e6:.4f} mm^2, Q = {last.Q:.4e} m^3/s")
+    if s.get("stopped"):
+        print(f"stopped before t_end = {scene.dynamics.t_end:g} s: {s['stopped']}")
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("stability", help="linear stability of the equilibria along the Pe ramp; the onset Pe")
+    add_scene_arguments(p)
+    p.set_defaults(func=cmd_stability)
+    p = subparsers.add_parser("dynamic", help="integrate the wall in time (IDA) under the scene's Pe(t)")
+    add_scene_arguments(p)
+    p.add_argument("--with-stability", action="store_true",
+                   help="also compute the modal quasi-static curve for the A_c(Pe) plot")
+    p.set_defaults(func=cmd_dynamic)

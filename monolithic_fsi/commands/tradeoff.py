@@ -1,0 +1,58 @@
+"""``monolithic-fsi tradeoff``: measure cost against error of the fidelity knobs of a scene."""
+from __future__ import annotations
+
+import sys
+
+from .common import add_scene_arguments, load, output_dir, progress_of
+
+
+def cmd_tradeoff(args, petsc_args) -> int:
+    from ..errors import InputError
+    from ..plots import tradeoff as figure
+    from ..studies.tradeoff import (DEFAULT_REFERENCE, Sweep, default_variants, quick_variants,
+                                    report_markdown)
+
+    scene = load(args, petsc_args)  # validates SCENE and --set before any solve
+    reference = DEFAULT_REFERENCE if args.reference is None else [s for s in args.reference.split(",") if s.strip()]
+    load(args, petsc_args, overrides=list(args.overrides) + reference)  # and the reference
+    variants = quick_variants() if args.quick else default_variants()
+    if args.only:
+        knobs = {k.strip() for k in args.only.split(",")}
+        unknown = knobs - {v.knob for v in default_variants()}
+        if unknown:
+            raise InputError(f"--only {args.only!r}: unknown knob families {sorted(unknown)}; allowed: baseline, "
+                             "flow, grid, slices, wall, coupling, combination")
+        variants = [v for v in variants if v.knob in knobs]
+    if args.max_cells is not None and not args.max_cells > 0:
+        raise InputError(f"--max-cells {args.max_cells:g}: must be > 0")
+    out = output_dir(args, scene)
+    sweep = Sweep(args.scene, list(args.overrides), reference, variants, out, args.name or f"{scene.name}_tradeoff",
+                  isolated=not args.in_process, fresh=args.fresh, max_cells=args.max_cells,
+                  progress=progress_of(args), preset=args.preset, figure=figure)
+    summary = sweep.run()
+    sys.stdout.write(report_markdown(summary, reference))
+    for ext in ("json", "csv", "md", "png"):
+        p = out / f"{sweep.name}.{ext}"
+        if p.exists():
+            print(f"wrote {p}", file=sys.stderr)
+    return 0
+
+
+def register(subparsers) -> None:
+    from ..studies.tradeoff import DEFAULT_REFERENCE
+
+    p = subparsers.add_parser("tradeoff", help="measure cost against error of the fidelity knobs of a scene")
+    add_scene_arguments(p)
+    p.add_argument("--reference", default=None,
+                   help="comma-separated overrides of the reference setting (default: " + ",".join(DEFAULT_REFERENCE)
+                   + ")")
+    p.add_argument("--only", default="", help="comma-separated knob families to sweep: baseline, flow, grid, "
+                   "slices, wall, coupling, combination (default: all)")
+    p.add_argument("--quick", action="store_true", help="a tiny sweep of four variants")
+    p.add_argument("--max-cells", type=float, default=None,
+                   help="skip RNSP variants with nx * ny * slices above this (the 2000 x 1000 grid is 2e6 per slice)")
+    p.add_argument("--fresh", action="store_true", help="ignore the results already on disk (default: resume)")
+    p.add_argument("--in-process", action="store_true",
+                   help="solve every variant in this process (faster start; peak memory is then the sweep's)")
+    p.add_argument("--name", default="", help="base name of the output files (default: SCENE_tradeoff)")
+    p.set_defaults(func=cmd_tradeoff)

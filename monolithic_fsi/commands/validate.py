@@ -1,0 +1,98 @@
+"""``monolithic-fsi validate``: the paper's validation protocol (Table 1, closure, cross-checks)."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from ..errors import InputError
+from .common import add_scene_arguments, floats, load, progress_of
+
+
+def _measured(items: list[str]) -> dict:
+    out = {}
+    for it in items:
+        if "=" not in it:
+            raise InputError(f"--measured {it!r}: expected P_EXT=FILE, e.g. --measured 300=curve300.csv")
+        k, path = it.split("=", 1)
+        out[floats(k, "--measured")[0]] = Path(path)
+    return out
+
+
+def options_from_args(args):
+    from ..coupling.registry import method_names
+    from ..coupling.snes import SNES_TYPES
+    from ..studies.validation import P_EXTS, PE_MAX_ROW_A, PE_MAXS, Options
+
+    quick = bool(args.quick)
+    p_exts = floats(args.p_ext, "--p-ext") if args.p_ext else P_EXTS
+    pe_maxs = floats(args.pe_max, "--pe-max") if args.pe_max else ((PE_MAX_ROW_A,) if quick else PE_MAXS)
+    for P in p_exts:
+        if not 0 <= P <= 3000:
+            raise InputError(f"--p-ext {P:g}: P_ext must be in [0, 3000] Pa")
+    for Pe in pe_maxs:
+        if not 0 < Pe <= 3000:
+            raise InputError(f"--pe-max {Pe:g}: Pe_max must be in (0, 3000] Pa")
+    step = args.fine_step if args.fine_step is not None else (50.0 if quick else 25.0)
+    if not 0 < step <= 800:
+        raise InputError(f"--fine-step {step:g}: must be in (0, 800] Pa")
+    cross = p_exts if not quick else ((300.0,) if 300.0 in p_exts else p_exts[:1])
+    if args.snes_method not in SNES_TYPES or args.snes_method not in method_names():
+        raise InputError(f"--snes-method {args.snes_method!r}: allowed: {', '.join(SNES_TYPES)}")
+    return Options(p_exts=tuple(p_exts), pe_maxs=tuple(pe_maxs), fine_step=step, snes_method=args.snes_method,
+                   crosscheck_p_exts=tuple(cross), measured=_measured(args.measured), quick=quick)
+
+
+def cmd_validate(args, petsc_args) -> int:
+    from ..outputs import write_validation
+    from ..reports import cross_summary_table, performance_text, table1_markdown
+    from ..studies.validation import check_options, read_fitted, read_paper_table, read_paper_text, run_validation
+
+    progress = progress_of(args)
+    fitted_overrides, fitted = read_fitted(Path(args.fitted)) if args.fitted else ([], {})
+    overrides = fitted_overrides + list(args.overrides)
+    scene = load(args, petsc_args, overrides=overrides)
+    options = options_from_args(args)
+    check_options(scene, options)
+    paper, text = read_paper_table(), read_paper_text()
+    docs = Path(args.docs) if args.docs else (None if options.quick or args.no_docs else Path("docs") / "validation.md")
+    progress(f"validate: P_ext {', '.join(f'{p:g}' for p in options.p_exts)} Pa; Pe_max "
+             f"{', '.join(f'{p:g}' for p in options.pe_maxs)} Pa; fine ramp {options.fine_step:g} Pa"
+             + (f"; fitted: {', '.join(fitted_overrides)}" if fitted_overrides else "; nothing fitted"))
+    v = run_validation(scene, options, progress, overrides=overrides, fitted=fitted, t_start=progress.t0)
+    rows, _ = write_validation(v, Path(args.output_dir), paper, text, docs, progress)
+    sys.stdout.write(table1_markdown(rows))
+    sys.stdout.write("\nCross-checks (all pairs: crosschecks.md)\n\n" + cross_summary_table(v).markdown())
+    sys.stdout.write("\n" + performance_text(v, text))
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "validate", help="reproduce the paper's validation (Table 1, closure curve, cross-checks)",
+        description="Run the paper's validation protocol (Chouly et al. 2009, 2.4): for each P_ext, Pe ramped "
+                    "from 0 to each Pe_max; Table 1 (a) and (b) with the paper's measured and simulated values "
+                    "and this code's side by side; cross-checks (segregated vs SNES, 5 vs 10 slices) with the "
+                    "paper's metrics; plots; docs/validation.md. The paper's measured curves are not published: "
+                    "only its printed numbers are compared, unless --measured curves are given.",
+        epilog="Results: OUTPUT_DIR/table1.md, table1.csv, crosschecks.md/.csv, curves.png, closure.png, "
+               "validation.json; the table on stdout, progress on stderr. Exit codes: 0 ok, 2 bad input, "
+               "3 solver failure.")
+    add_scene_arguments(p, output_dir=False)
+    p.add_argument("--output-dir", default="validation/out", help="directory of the results (default: %(default)s)")
+    p.add_argument("--quick", action="store_true",
+                   help="a quick look: Pe_max = 800 only, 50 Pa fine ramp, cross-checks at P_ext = 300 only, "
+                        "docs not rewritten")
+    p.add_argument("--p-ext", default="", help="comma-separated P_ext (Pa) (default: 100,200,300,500,700)")
+    p.add_argument("--pe-max", default="", help="comma-separated Pe_max (Pa) (default: 200,400,600,800)")
+    p.add_argument("--fine-step", type=float, default=None,
+                   help="Pe step (Pa) of the fine ramp that locates the maximal closure (default: 25, quick: 50)")
+    p.add_argument("--snes-method", default="anderson", help="SNES method of the cross-check (default: %(default)s)")
+    p.add_argument("--measured", action="append", default=[], metavar="P_EXT=FILE",
+                   help="a measured curve for one P_ext (CSV: Pe,P_c0,A_c[,P_c16] in Pa, Pa, m^2; first row at "
+                        "Pe = 0); fills the eps2, eps_max, R^2 rows; repeatable")
+    p.add_argument("--docs", default="", help="write the report here (default: docs/validation.md, relative to the "
+                                              "working directory, for full runs; none for --quick)")
+    p.add_argument("--no-docs", action="store_true", help="do not write docs/validation.md")
+    p.add_argument("--fitted", default="", help="fitted scene overrides (TOML [overrides.SECTION] KEY = VALUE), "
+                                                "applied before --set and reported as fitted")
+    p.set_defaults(func=cmd_validate)

@@ -1,0 +1,115 @@
+"""Solve a load ramp of a coupled problem with any registered coupling method.
+
+The ramp receives a built problem, its load steps and the coupling settings, and returns one
+record per load step; building the models, reading scenes and writing files belong to the layer
+above. A load step that fails (a method that does not converge, or a gap that closes inside an
+evaluation) is cut in half, up to ``max_cuts`` times, restarting from the last accepted state;
+if it still fails the ramp stops with a SolverError that names the load step, the method's reason
+(PETSc's converged reason for the SNES methods) and the residual history, and carries the records
+of the steps already solved (``partial``). The paper's segregated scheme is the exception: like
+the paper, it accepts a step after its ``it`` iterations whether or not max |delta d| < cv, and
+says so in the step's ``reason``. A problem without interface unknowns (a rigid wall) needs one
+flow solve per step, whatever the method.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import GapClosedError, SolverError
+from .predictors import Predictor, predictor as predictor_named
+from .problem import CoupledProblem, LoadStep, StepOutcome
+from .registry import StepSolver, make_solver, solver_class
+
+
+@dataclass
+class StepRecord:
+    step: LoadStep
+    outcome: StepOutcome
+    G_calls: int
+    fluid_marches: int
+    cuts: int  # how many times this step was halved
+
+
+class FlowOnly(StepSolver):
+    """The step of a problem without interface unknowns: one evaluation, the flow on the fixed gap."""
+
+    def solve_step(self, problem, step, d0):
+        problem.G(d0, step)
+        return StepOutcome(d=d0.copy(), flow=problem.last_flow, converged=True, reason="rigid wall: flow solve only",
+                           iterations=0, residual=0.0, history=[])
+
+
+def solve_ramp(problem: CoupledProblem, steps: list[LoadStep], coupling, progress=lambda msg: None,
+               d_start: np.ndarray | None = None) -> list[StepRecord]:
+    """Solve the load steps in order with the method of ``coupling`` (a CouplingSettings)."""
+    method = solver_class(coupling.method)
+    pred = predictor_named(method.default_predictor if coupling.predictor == "auto" else coupling.predictor)
+    solver = make_solver(coupling) if problem.size else FlowOnly(None)
+    accept_unconverged = method.accepts_unconverged
+    d_start = problem.rest(steps[0].P_ext) if d_start is None else d_start
+    history: list[tuple[float, np.ndarray]] = [(0.0, d_start)]  # (Pe, accepted d); starts at rest
+    records: list[StepRecord] = []
+    with solver:
+        solver.start(problem)
+        for i, target in enumerate(steps):
+            g0, m0 = problem.counters.snapshot()
+            Ps_from = records[-1].step.Ps if records else target.Ps
+            outcome, cuts = _solve_with_cuts(problem, target, Ps_from, solver, pred, history, coupling.max_cuts,
+                                             accept_unconverged, i, records)
+            history.append((target.Pe, outcome.d))
+            g1, m1 = problem.counters.snapshot()
+            records.append(StepRecord(target, outcome, g1 - g0, m1 - m0, cuts))
+            progress(f"step {i + 1}/{len(steps)}: Pe = {target.Pe:7.1f} Pa, {outcome.iterations} it, "
+                     f"max|R| = {outcome.residual:.2e} m, {m1 - m0} marches, {outcome.reason}")
+    return records
+
+
+def solve_predicted(problem, step: LoadStep, solver: StepSolver, history, pred: Predictor) -> StepOutcome:
+    """Solve a (sub-)step from the predicted state; if an extrapolated prediction lands where the
+    flow cannot be solved, solve it again from the fallback's prediction before the step is cut."""
+    try:
+        return solver.solve_step(problem, step, pred.predict(history, step.Pe))
+    except GapClosedError:
+        raise
+    except SolverError:
+        if pred.fallback is None or len(history) < 2:
+            raise
+        problem.counters.predictor_fallbacks += 1
+        return solver.solve_step(problem, step, pred.fallback.predict(history, step.Pe))
+
+
+def _solve_with_cuts(problem, target: LoadStep, Ps_from: float, solver, pred, history, max_cuts, accept_unconverged,
+                     index, records):
+    """Solve one load step, halving the increment from the last accepted state when it fails."""
+    Pe_from = history[-1][0]
+    cuts = 0
+    failures: list[str] = []
+    while True:
+        # sub-steps from Pe_from to target.Pe, 2**cuts of them
+        n_sub = 2**cuts
+        sub_hist = list(history)
+        try:
+            for j in range(1, n_sub + 1):
+                Pe_j = Pe_from + (target.Pe - Pe_from) * j / n_sub
+                t = j / n_sub
+                sub = target if j == n_sub else LoadStep(Pe=Pe_j, Ps=Ps_from + t * (target.Ps - Ps_from),
+                                                          P_ext=target.P_ext)
+                outcome = solve_predicted(problem, sub, solver, sub_hist, pred)
+                problem.check_closure(outcome.d)
+                if not outcome.converged and not accept_unconverged:
+                    raise SolverError(outcome.reason, reason=outcome.reason, history=outcome.history)
+                sub_hist.append((sub.Pe, outcome.d))
+            return outcome, cuts
+        except SolverError as exc:  # GapClosedError is a SolverError too
+            failures.append(f"{'closure' if isinstance(exc, GapClosedError) else 'no convergence'} with "
+                            f"{n_sub} sub-step(s): {exc}")
+            if cuts >= max_cuts or target.Pe == Pe_from:  # (no increment left to cut)
+                label = "gap closed" if isinstance(exc, GapClosedError) else "did not converge"
+                raise SolverError(
+                    f"load step {index + 1} (Pe = {target.Pe:g} Pa) {label} after {cuts} cut(s) of the load "
+                    f"step; " + " | ".join(failures),
+                    reason=getattr(exc, "reason", "") or str(exc), history=getattr(exc, "history", []),
+                    partial=records) from exc
+            cuts += 1

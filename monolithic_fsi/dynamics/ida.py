@@ -1,0 +1,129 @@
+"""Time integration of M q'' + C q' + K q = f(t, q, q') with IDA (SUNDIALS, scikit-sundae).
+
+IDA (BDF, variable order and step) on the first-order residual [q' - v, M v' + C v + K q - f] with
+a Jacobian from the caller's force Jacobian (modified Newton: it only needs to converge).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from scipy.interpolate import CubicHermiteSpline
+
+from ..errors import SolverError
+
+
+@dataclass
+class IntegrationResult:
+    t: np.ndarray  # (n,) internal step times (the first is t0)
+    q: np.ndarray  # (n, m)
+    v: np.ndarray  # (n, m)
+    stats: dict
+
+
+def integrate_second_order(mass, damping, stiffness, force: Callable, t_span: tuple[float, float], q0, v0, *,
+                           force_jacobian: Callable | None = None, rtol: float = 1e-6, atol=1e-9,
+                           max_step: float = 0.0, max_steps: int = 200000, tstops=(),
+                           stop_check: Callable | None = None,
+                           progress: Callable[[str], None] = lambda m: None) -> IntegrationResult:
+    """Integrate M q'' + C q' + K q = force(t, q, v) with IDA (SUNDIALS BDF, variable order/step).
+
+    ``mass``, ``damping``, ``stiffness``: (m, m) arrays or (m,) diagonals. ``force_jacobian(t, q, v)``
+    returns (df/dq, df/dv) (may be approximate: IDA's modified Newton only needs it to converge);
+    None: zero (a linear oscillator with a time-dependent load). ``atol`` scalar or (2 m,).
+    Every internal step is recorded; ``stats`` has IDA's steps, residual and Jacobian evaluations
+    and the wall time. ``tstops``: times the integrator must not step over (kinks of Pe(t)).
+    """
+    from sksundae.ida import IDA
+
+    def as_mat(a, m):
+        a = np.asarray(a, float)
+        return np.diag(a) if a.ndim == 1 else a.reshape(m, m)
+
+    q0 = np.atleast_1d(np.asarray(q0, float))
+    m = q0.size
+    v0 = np.zeros(m) if v0 is None else np.atleast_1d(np.asarray(v0, float))
+    Mm, Cm, Km = as_mat(mass, m), as_mat(damping, m), as_mat(stiffness, m)
+    n_force = [0]
+
+    def resfn(t, y, yp, res):
+        q, v = y[:m], y[m:]
+        n_force[0] += 1
+        res[:m] = yp[:m] - v
+        res[m:] = Mm @ yp[m:] + Cm @ v + Km @ q - force(t, q, v)
+
+    def jacfn(t, y, yp, res, cj, JJ):
+        q, v = y[:m], y[m:]
+        if force_jacobian is None:
+            Fq = Fv = 0.0
+        else:
+            Fq, Fv = force_jacobian(t, np.array(q), np.array(v))
+        JJ[:m, :m] = cj * np.eye(m)
+        JJ[:m, m:] = -np.eye(m)
+        JJ[m:, :m] = Km - Fq
+        JJ[m:, m:] = Cm - Fv + cj * Mm
+
+    t0, t1 = float(t_span[0]), float(t_span[1])
+    acc0 = np.linalg.solve(Mm, force(t0, q0, v0) - Cm @ v0 - Km @ q0)
+    n_force[0] += 1
+    opts = dict(rtol=rtol, atol=atol, jacfn=jacfn, max_num_steps=max_steps)
+    if max_step > 0:
+        opts["max_step"] = max_step
+    solver = IDA(resfn, **opts)
+    wall0 = time.perf_counter()
+    solver.init_step(t0, np.concatenate([q0, v0]), np.concatenate([v0, acc0]))
+    ts, ys = [t0], [np.concatenate([q0, v0])]
+    stops = sorted(s for s in tstops if t0 < s < t1) + [t1]
+    steps, njev, t, last_report = 0, 0, t0, wall0
+    stopped = ""
+    for stop in stops:
+        if stopped:
+            break
+        while t < stop * (1 - 1e-14) - 1e-300:
+            r = solver.step(stop, method="onestep", tstop=stop)
+            if not r.success:
+                raise SolverError(f"IDA failed at t = {t:.6g} s: {r.message}", reason=f"IDA status {r.status}",
+                                  partial=IntegrationResult(np.array(ts), np.array(ys)[:, :m],
+                                                            np.array(ys)[:, m:], {"steps": steps}))
+            t = float(np.atleast_1d(r.t)[-1])
+            ts.append(t)
+            ys.append(np.array(np.atleast_2d(r.y)[-1]))
+            steps += 1
+            njev = int(r.njev)
+            if stop_check is not None:
+                stopped = stop_check(t, ys[-1][:m], ys[-1][m:]) or ""
+                if stopped:
+                    progress(f"IDA stopped at t = {t:.5g} s: {stopped}")
+                    break
+            if steps >= max_steps:
+                raise SolverError(f"IDA: {max_steps} steps reached at t = {t:.6g} s (dynamics.max_steps)",
+                                  reason="max steps")
+            now = time.perf_counter()
+            if now - last_report > 10:
+                progress(f"IDA: t = {t:.4f} s, {steps} steps, {n_force[0]} force evaluations")
+                last_report = now
+        if stop != t1 and not stopped:  # a kink of the load: restart the BDF history there
+            y_now = ys[-1]
+            acc = np.linalg.solve(Mm, force(t, y_now[:m], y_now[m:]) - Cm @ y_now[m:] - Km @ y_now[:m])
+            n_force[0] += 1
+            solver.init_step(t, y_now, np.concatenate([y_now[m:], acc]))
+    Y = np.array(ys)
+    tt = np.array(ts)
+    h = np.diff(tt)
+    stats = {"steps": steps, "residual_evaluations": n_force[0], "jacobian_evaluations": njev,
+             "restarts": len(stops) - 1, "stopped": stopped, "t_end": float(tt[-1]), "min_step": float(h.min()) if h.size else 0.0,
+             "max_step": float(h.max()) if h.size else 0.0, "wall_time_s": time.perf_counter() - wall0,
+             "rtol": rtol, "atol": np.asarray(atol).tolist()}
+    return IntegrationResult(tt, Y[:, :m], Y[:, m:], stats)
+
+
+def resample(res: IntegrationResult, t_out: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """q, v at the times t_out: q by the cubic Hermite interpolant of (q, v) between the internal
+    steps (third order, the accuracy of the BDF steps), v linearly."""
+    t_out = np.asarray(t_out, dtype=float)
+    q = CubicHermiteSpline(res.t, res.q, res.v, axis=0)(t_out)
+    i = np.clip(np.searchsorted(res.t, t_out, side="right") - 1, 0, res.t.size - 2)
+    s = ((t_out - res.t[i]) / (res.t[i + 1] - res.t[i]))[:, None]
+    return q, (1 - s) * res.v[i] + s * res.v[i + 1]

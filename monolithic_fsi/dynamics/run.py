@@ -1,0 +1,180 @@
+"""Dynamics of a scene: the reduced model of its wall, the linear stability along its Pe ramp,
+and its time integration under Pe(t) (docs/dynamics.md).
+
+The paper's model is quasi-static; this adds the inertia of the wall and of the water, damping,
+and integrates the coupled system in time under an inlet pressure Pe(t), with the flow kept
+quasi-steady (reduced.py), by IDA (ida.py) on the modal equations (modal.py).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field, replace
+from typing import Callable
+
+import numpy as np
+
+from ..build import build
+from ..errors import InputError
+from ..quantities import sensor_pressure, total_flux
+from ..scene import Dynamics, Scene, check_dynamics
+from ..wall.fe import FEWall
+from .ida import integrate_second_order, resample
+from .modal import added_mass_matrix, added_mass_per_area, compute_modes, mass_matrix
+from .reduced import ReducedFSI
+from .stability import StabilityResult, find_onset, stability_curve
+
+
+def inlet_pressure(dyn: Dynamics, Pe_max: float) -> Callable[[float], float]:
+    """Pe(t) of the scene (Pa)."""
+    if dyn.inlet == "ramp":
+        P0, T = dyn.Pe_start, dyn.t_ramp
+        return lambda t: P0 + (Pe_max - P0) * min(max(t / T, 0.0), 1.0)
+    if dyn.inlet == "step":
+        return lambda t: Pe_max
+    ts, ps = np.asarray(dyn.table_t, float), np.asarray(dyn.table_Pe, float)
+    return lambda t: float(np.interp(t, ts, ps))
+
+
+def build_reduced(scene, dyn: Dynamics | None = None, progress=lambda m: None):
+    """(ReducedFSI, info dict) of a scene: coupled problem, masses, modes."""
+    dyn = scene.dynamics if dyn is None else dyn
+    check_dynamics(dyn)
+    if scene.wall.model != "elastic":
+        raise InputError("dynamics needs wall.model = 'elastic' (a rigid wall has no dynamics)")
+    t0 = time.perf_counter()
+    models = build(scene)
+    problem, slices = models.problem, models.slices
+    wall: FEWall = models.wall
+    model = wall.model
+    g = scene.geometry
+    t1 = time.perf_counter()
+    M = mass_matrix(model.basis, dyn.rho_wall)
+    m_a = added_mass_per_area(dyn, g.window_a, g.window_b)
+    if m_a > 0:
+        M = (M + added_mass_matrix(model.mesh, model.basis.elem, model.mesh.boundaries["inner"], m_a)).tocsr()
+    t2 = time.perf_counter()
+    loads = None
+    if dyn.ritz_loads:
+        cols = []
+        for step in scene.load_steps([scene.loading.Pe_max * k / dyn.ritz_loads for k in range(1, dyn.ritz_loads + 1)]):
+            sol = problem.solve_flow(problem.rest(step.P_ext), step)
+            cols.append(wall.load_matrix @ sol.p.ravel())
+        loads = np.column_stack(cols)
+    basis = compute_modes(model, M, dyn.modes, scale_dofs=wall.interface_dofs, static_loads=loads)
+    t3 = time.perf_counter()
+    red = ReducedFSI(problem, slices, basis, dyn, scene.loading.P_ext, scene.flow.rho, scene.outlet_pressure)
+    info = {"added_mass_per_area": m_a, "wall_mass_per_area": dyn.rho_wall * scene.wall.thickness,
+            "frequencies_Hz": basis.frequencies.tolist(), "modal_mass": basis.mass.tolist(),
+            "damping_ratio": (basis.damping(dyn) / (2 * basis.omega * basis.mass)).tolist(),
+            "timings": {"build_coupled": t1 - t0, "mass": t2 - t1, "modes": t3 - t2}}
+    progress(f"reduced model: {dyn.modes} modes + {basis.timings['n_static']} static vectors, f = " + ", ".join(f"{f:.1f}" for f in basis.frequencies[:6])
+             + f" Hz ..., added mass {m_a:.3f} kg/m^2 vs latex {info['wall_mass_per_area']:.3f} kg/m^2 "
+             f"({t3 - t0:.1f} s)")
+    return red, info
+
+
+def run_stability(scene: Scene, progress=lambda m: None, dyn: Dynamics | None = None) -> StabilityResult:
+    """The stability curve of the scene at ``dynamics.stability_points`` Pe from 0 to Pe_max."""
+    t0 = time.perf_counter()
+    dyn = scene.dynamics if dyn is None else dyn
+    red, info = build_reduced(scene, dyn, progress)
+    rows = stability_curve(red, np.linspace(0.0, scene.loading.Pe_max, dyn.stability_points), progress)
+    return StabilityResult(scene=scene.name, flow_model=red.problem.flow.name, dynamics=asdict(dyn), model=info,
+                           curve=rows, onset=find_onset(rows), flow_solves=red.flow_solves,
+                           wall_time_s=time.perf_counter() - t0)
+
+
+@dataclass
+class DynamicSample:
+    t: float  # s
+    Pe: float  # Pa
+    Ps: float  # Pa
+    A_c: float  # m^2
+    Q: float  # m^3/s
+    P_c0: float  # Pa
+    P_c16: float  # Pa
+    q: list[float]  # modal amplitudes, m
+    v: list[float]  # their rates, m/s
+
+
+@dataclass
+class DynamicResult:
+    scene: str
+    flow_model: str
+    dynamics: dict
+    model: dict
+    samples: list[DynamicSample]  # every dynamics.sample_dt
+    ida: dict  # IDA's statistics: steps, evaluations, restarts, why it stopped early
+    steps: dict  # every internal step: t, A_c, Pe, q
+    wall_time_s: float
+    reduced: ReducedFSI = field(repr=False, compare=False)  # the model (for the wall fields)
+
+    def to_dict(self) -> dict:
+        return {k: v for k, v in asdict(replace(self, reduced=None)).items() if k != "reduced"}
+
+
+def run_dynamic(scene, progress=lambda m: None, dyn: Dynamics | None = None, red=None, info=None) -> DynamicResult:
+    """Integrate the scene's Pe(t) from the equilibrium at Pe(0); results at every sample_dt."""
+    t0 = time.perf_counter()
+    dyn = scene.dynamics if dyn is None else dyn
+    if red is None:
+        red, info = build_reduced(scene, dyn, progress)
+    Pe_of = inlet_pressure(dyn, scene.loading.Pe_max)
+    Pe0 = dyn.Pe_start
+    q0, _ = red.equilibrium(Pe0)
+    m = red.m
+    cache = {"t": -np.inf, "Pe": None, "J": None, "calls_at_t": 0}
+
+    def force(t, q, v):
+        return red.force(np.asarray(q), np.asarray(v), Pe_of(t))
+
+    def force_jacobian(t, q, v):
+        Pe = Pe_of(t)
+        stale = (cache["J"] is None or abs(t - cache["t"]) > dyn.jacobian_refresh
+                 or abs(Pe - cache["Pe"]) > 0.05 * max(abs(scene.loading.Pe_max), 1.0))
+        if cache["J"] is not None and t == cache["t"]:
+            cache["calls_at_t"] += 1
+            stale = stale or cache["calls_at_t"] > 1  # repeated failures at one time: refresh
+        if stale:
+            cache.update(t=t, Pe=Pe, J=red.jacobian(q, v, Pe), calls_at_t=0)
+        return cache["J"]
+
+    floor = red.problem.h_floor or 0.0
+
+    def closed(t, q, v):
+        h = red.problem.wall.gap(red.d(q), check=False)
+        return f"the gap closes (min h = {h.min():.3e} m <= {floor:.3e} m)" if not np.all(h > floor) else ""
+
+    w1 = float(red.basis.omega[0])
+    atol = np.concatenate([np.full(m, dyn.atol), np.full(m, dyn.atol * w1)])
+    kinks = [dyn.t_ramp] if dyn.inlet == "ramp" else (list(dyn.table_t) if dyn.inlet == "table" else [])
+    n0 = red.flow_solves
+    res = integrate_second_order(red.Mq, red.Cq, red.Kq, force, (0.0, dyn.t_end), q0, np.zeros(m),
+                                 force_jacobian=force_jacobian, rtol=dyn.rtol, atol=atol, max_step=dyn.max_step,
+                                 max_steps=dyn.max_steps, tstops=kinks, progress=progress, stop_check=closed)
+    res.stats["flow_solves"] = red.flow_solves - n0
+    t_last = float(res.t[-1])
+    n_out = int(math.floor(t_last / dyn.sample_dt + 1e-9)) + 1
+    t_out = np.minimum(np.arange(n_out) * dyn.sample_dt, t_last)
+    qs, vs = resample(res, t_out)
+    samples = []
+    for t, q, v in zip(t_out, qs, vs):
+        Pe = Pe_of(float(t))
+        samples.append(sample_record(red, float(t), q, v, Pe, scene.geometry.x_c16))
+    # the area along every internal step (cheap: no flow solve)
+    A_steps = [red.area(q) for q in res.q]
+    return DynamicResult(scene=scene.name, flow_model=red.problem.flow.name, dynamics=asdict(dyn), model=info,
+                         samples=samples, ida=res.stats,
+                         steps={"t": res.t.tolist(), "A_c": A_steps, "Pe": [Pe_of(float(t)) for t in res.t],
+                                "q": res.q.tolist()},
+                         wall_time_s=time.perf_counter() - t0, reduced=red)
+
+
+def sample_record(red: ReducedFSI, t: float, q, v, Pe: float, x_c16: float) -> DynamicSample:
+    Ps = red.outlet(Pe)
+    p, sol = red.pressure(q, v, Pe, Ps)
+    sol.p = p
+    return DynamicSample(t=t, Pe=Pe, Ps=Ps, A_c=red.area(q), Q=total_flux(sol, red.slices),
+                         P_c0=sensor_pressure(sol, red.slices, 0.0), P_c16=sensor_pressure(sol, red.slices, x_c16),
+                         q=np.asarray(q).tolist(), v=np.asarray(v).tolist())

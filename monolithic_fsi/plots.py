@@ -1,0 +1,213 @@
+"""Every figure the package writes, each a function from results to a PNG file (written atomically).
+
+Figures are made with ``matplotlib.figure.Figure`` (no pyplot state, no backend to choose: nothing
+is ever shown), and matplotlib is imported only when a figure is asked for. Labels use the
+mathtext of matplotlib for subscripts (P$_c^0$, A$_c$); units are in the axis labels.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .io import atomic_savefig
+
+P_C0 = "P$_c^0$"
+P_C16 = "P$_c^{16}$"
+A_C = "A$_c$"
+
+
+def _figure(*size):
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=size)
+
+
+def run_curves(result, path: Path) -> Path:
+    """P_c^0, P_c^16 and A_c against Pe of one run (like the paper's Fig. 4); steps that did not
+    converge (the paper's scheme at its iteration cap) are drawn open and counted in the legend."""
+    steps = result.steps
+    Pe = np.array([s.Pe for s in steps])
+    bad = np.array([not s.converged for s in steps], dtype=bool)
+    fig = _figure(10, 4)
+    ax_p, ax_a = fig.subplots(1, 2)
+    ax_p.plot(Pe, [s.P_c0 for s in steps], "o-k", label=f"{P_C0} (x = 0)")
+    ax_p.plot(Pe, [s.P_c16 for s in steps], "s--", color="0.5", label=f"{P_C16} (outlet)")
+    A = np.array([s.A_c for s in steps]) * 1e6
+    ax_a.plot(Pe, A, "o-k", label=A_C)
+    if bad.any():
+        for ax, y in ((ax_p, [s.P_c0 for s in steps]), (ax_a, A)):
+            ax.plot(Pe[bad], np.asarray(y)[bad], "o", mfc="white", mec="r", ms=7,
+                    label=f"not converged ({bad.sum()} of {bad.size} steps)")
+    ax_p.set_xlabel("Pe (Pa)")
+    ax_p.set_ylabel("pressure (Pa)")
+    ax_a.set_xlabel("Pe (Pa)")
+    ax_a.set_ylabel(f"{A_C} (mm$^2$)")
+    for ax in (ax_p, ax_a):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(f"{result.scene}: {result.totals.method}, {result.flow_model} flow"
+                 + ("" if result.complete else " (stopped early: see the JSON)"))
+    fig.tight_layout()
+    return atomic_savefig(fig, path, dpi=120)
+
+
+def validation_curves(v, paper: dict, text: dict, path: Path) -> Path:
+    """P_c^0(Pe) and A_c(Pe) for each P_ext of the validation, with the paper's printed numbers."""
+    from .studies.validation import P_EXTS, PE_MAX_ROW_A
+
+    st = v.scene.loading.steps
+    Ps = v.options.p_exts
+    ratio, Pe_cl = text["closure"]["ratio"], text["closure"]["Pe_at_max"]
+    fig = _figure(3.3 * len(Ps), 6.4)
+    axes = fig.subplots(2, len(Ps), squeeze=False)
+    for j, P in enumerate(Ps):
+        fine = v.curves[(P, "fine")]
+        ax_p, ax_a = axes[0, j], axes[1, j]
+        ax_p.plot(fine.Pe, fine.P_c0, "-k", lw=1.2, label=f"{P_C0}, fine ramp")
+        ax_p.plot(fine.Pe, fine.P_c16, ":", color="0.5", label=f"{P_C16} = Ps (outlet law)")
+        ax_a.plot(fine.Pe, fine.A_c * 1e6, "-k", lw=1.2, label=f"{A_C}, fine ramp")
+        for Pe_max, mk in zip(v.options.pe_maxs, "v^so"):
+            c = v.curves.get((P, f"st{st}_{Pe_max:g}"))
+            if c is not None:
+                ax_p.plot(c.Pe, c.P_c0, mk, ms=4, mfc="none", color="C0", label=f"st = {st} to {Pe_max:g}")
+                ax_a.plot(c.Pe, c.A_c * 1e6, mk, ms=4, mfc="none", color="C0")
+        if P in P_EXTS:
+            ax_p.plot([PE_MAX_ROW_A], [paper["P_c0_exp_at_Pe_max"][P]], "r*", ms=10,
+                      label=f"paper: measured {P_C0}(Pe$_{{max}}$)")
+            ax_p.plot([PE_MAX_ROW_A], [paper["P_c0_num_at_Pe_max"][P]], "bx", ms=9, mew=2,
+                      label=f"paper: simulated {P_C0}(Pe$_{{max}}$)")
+            A0 = fine.A_c[0] * 1e6
+            ax_a.plot([Pe_cl], [A0 - paper["dA_c_max"][P]], "r*", ms=10,
+                      label=f"{A_C}(0) - paper $\\Delta${A_C}$^{{max}}$, at Pe ~ {Pe_cl:g}")
+            ax_a.plot([Pe_cl], [A0 * (1 - ratio)], "m^", ms=7,
+                      label=f"{A_C}(0) x (1 - {100 * ratio:g} %), at Pe ~ {Pe_cl:g}")
+        ax_p.set_title(f"P$_{{ext}}$ = {P:g} Pa")
+        ax_a.set_xlabel("Pe (Pa)")
+        for ax in (ax_p, ax_a):
+            ax.grid(alpha=0.3)
+    axes[0, 0].set_ylabel(f"{P_C0} (Pa)")
+    axes[1, 0].set_ylabel(f"{A_C} (mm$^2$)")
+    axes[0, 0].legend(fontsize=6, loc="upper left")
+    axes[1, 0].legend(fontsize=6, loc="upper right")
+    fig.suptitle("This code (lines, symbols) and the paper's printed numbers (stars; the A$_c$ markers use this "
+                 "code's A$_c$(0)). The measured curves are not published.", fontsize=9)
+    fig.tight_layout()
+    return atomic_savefig(fig, path, dpi=110)
+
+
+def validation_closure(v, paper: dict, text: dict, path: Path) -> Path:
+    """Delta A_c^max, the closure ratio and the Pe of maximal closure against P_ext."""
+    from .studies.validation import P_EXTS
+
+    Ps = np.array(v.options.p_exts)
+    clos = [v.curves[(P, "fine")].closure() for P in Ps]
+    ratio, Pe_cl = 100 * text["closure"]["ratio"], text["closure"]["Pe_at_max"]
+    fig = _figure(12, 3.6)
+    a1, a2, a3 = fig.subplots(1, 3)
+    a1.plot(Ps, [c["dA_max"] * 1e6 for c in clos], "ok-", label="this code")
+    a1.plot(P_EXTS, [paper["dA_c_max"][P] for P in P_EXTS], "r*--", ms=9, label="paper, Table 1b")
+    a1.set_ylabel(f"$\\Delta${A_C}$^{{max}}$ (mm$^2$)")
+    a2.plot(Ps, [100 * c["closure_ratio"] for c in clos], "ok-", label="this code")
+    a2.axhline(ratio, color="r", ls="--", label=f"paper: about {ratio:g} %")
+    a2.set_ylabel("closure ratio (%)")
+    a3.plot(Ps, [c["Pe_at_max_closure"] for c in clos], "ok-", label="this code")
+    a3.axhline(Pe_cl, color="r", ls="--", label=f"paper: about {Pe_cl:g} Pa")
+    a3.set_ylabel("Pe of maximal closure (Pa)")
+    a2.set_ylim(0, 25)
+    a3.set_ylim(0, 800)
+    for ax in (a1, a2, a3):
+        ax.set_xlabel("P$_{ext}$ (Pa)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle(f"{v.scene.name}: maximal flow-induced closure against the water pressure", fontsize=10)
+    fig.tight_layout()
+    return atomic_savefig(fig, path, dpi=110)
+
+
+def stability(result, path: Path) -> Path:
+    """max Re(lambda) and the modal A_c along the Pe ramp, the onset marked."""
+    c = result.curve
+    Pe = [r.Pe for r in c]
+    fig = _figure(10, 4)
+    a1, a2 = fig.subplots(1, 2)
+    a1.plot(Pe, [r.max_real for r in c], "o-k", label="leading eigenvalue")
+    a1.axhline(0, color="r", lw=0.8)
+    a2.plot(Pe, [r.A_c * 1e6 for r in c], "o-k")
+    on = result.onset
+    if on is not None:
+        for ax in (a1, a2):
+            ax.axvline(on.Pe, color="C1", ls="--",
+                       label=f"onset: {on.kind}, Pe = {on.Pe:.0f} Pa, {on.freq_Hz:.1f} Hz" if ax is a1 else None)
+    a1.set_xlabel("Pe (Pa)")
+    a1.set_ylabel("max Re($\\lambda$) (1/s)")
+    a2.set_xlabel("Pe (Pa)")
+    a2.set_ylabel(f"{A_C} (mm$^2$), modal equilibrium")
+    a1.legend(fontsize=8)
+    for a in (a1, a2):
+        a.grid(alpha=0.3)
+    fig.suptitle(f"{result.scene}: linear stability of the equilibria ({result.flow_model}, "
+                 f"{result.dynamics['modes']} modes, zeta = {result.dynamics['zeta']:g})"
+                 + ("" if on is not None else f": stable up to Pe = {Pe[-1]:g} Pa"))
+    fig.tight_layout()
+    return atomic_savefig(fig, path, dpi=120)
+
+
+def dynamic(result, path: Path, quasi_static=None) -> Path:
+    """A_c against time and against Pe of a dynamic run (and the modal quasi-static curve)."""
+    st = result.steps
+    fig = _figure(10, 4)
+    a1, a2 = fig.subplots(1, 2)
+    a1.plot(st["t"], np.array(st["A_c"]) * 1e6, "-", color="0.6", lw=0.7, label="IDA steps")
+    a1.plot([s.t for s in result.samples], [s.A_c * 1e6 for s in result.samples], "ok", ms=3,
+            label=f"samples ({result.dynamics['sample_dt']:g} s)")
+    a1.set_xlabel("t (s)")
+    a1.set_ylabel(f"{A_C} (mm$^2$)")
+    a1.legend(fontsize=8)
+    a2.plot(st["Pe"], np.array(st["A_c"]) * 1e6, "-", color="0.6", lw=0.7, label="dynamic")
+    if quasi_static:
+        a2.plot([r.Pe for r in quasi_static], [r.A_c * 1e6 for r in quasi_static], "s--k", ms=3,
+                label="quasi-static (modal)")
+    a2.set_xlabel("Pe (Pa)")
+    a2.set_ylabel(f"{A_C} (mm$^2$)")
+    a2.legend(fontsize=8)
+    for a in (a1, a2):
+        a.grid(alpha=0.3)
+    stopped = result.ida.get("stopped")
+    fig.suptitle(f"{result.scene}: dynamic run, {result.flow_model}" + (f" (stopped: {stopped})" if stopped else ""))
+    fig.tight_layout()
+    return atomic_savefig(fig, path, dpi=120)
+
+
+def tradeoff(summary: dict, path: Path) -> Path:
+    """Error against CPU time of every variant of a trade-off sweep, the Pareto fronts, the preset
+    thresholds; the labels of the front's points only (the others are too many to read)."""
+    from .studies.tradeoff import ACCURATE_TOL as accurate_tol, FAST_TOL as fast_tol, cost_of
+
+    rows = [r for r in summary["rows"] if r.get("epsmax_A") is not None and r["kind"] == "variant"]
+    fig = _figure(16, 7)
+    axes = fig.subplots(1, 2)
+    floor = 1e-6
+    for ax, key, fkey, title in ((axes[0], "epsmax_A", "front_A", A_C), (axes[1], "epsmax_P", "front_P", P_C0)):
+        t = np.array([cost_of(r) for r in rows])
+        e = np.array([max(100 * r[key], floor) for r in rows])
+        ax.scatter(t, e, s=14, c="0.5", label="variants")
+        fr = summary[fkey]
+        ax.plot([cost_of(r) for r in fr], [max(100 * r[key], floor) for r in fr], "r.-", label="Pareto front")
+        for i, r in enumerate(fr):
+            ax.annotate(r["label"], (cost_of(r), max(100 * r[key], floor)), fontsize=6,
+                        xytext=(4, 6 if i % 2 else -10), textcoords="offset points")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ys = list(e) + ([100 * fast_tol, 100 * accurate_tol] if key == "epsmax_A" else [])
+        ax.set_xlim(t.min() / 1.5, t.max() * 1.5)
+        ax.set_ylim(min(ys) / 3, max(ys) * 3)
+        ax.set_xlabel("CPU time per simulation (s)")
+        ax.set_ylabel(f"max error of {title} against the reference (%)")
+        ax.set_title(f"{title}: error against cost")
+        if key == "epsmax_A":
+            ax.axhline(100 * fast_tol, color="b", lw=0.6, ls="--", label=f"fast: {100 * fast_tol:g} %")
+            ax.axhline(100 * accurate_tol, color="g", lw=0.6, ls="--", label=f"accurate: {100 * accurate_tol:g} %")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return atomic_savefig(fig, path, dpi=130)

@@ -1,0 +1,231 @@
+"""Reports rendered from result rows: the Table 1 reproduction and its cross-checks as tables, and
+the validation page (docs/validation.md) from its template ``data/validation_report.md``.
+
+Every number of a report comes from the rows (which the CSV and JSON files hold too) or from the
+paper's own printed numbers (package data), never from the text of this module.
+"""
+from __future__ import annotations
+
+import os
+from importlib import resources
+from pathlib import Path
+from string import Template
+
+import numpy as np
+
+from .studies.validation import P_EXTS, PE_MAX_ROW_A, Row, Validation, find_row
+from .tables import Table
+
+TABLE_HEADER = ["quantity", "unit", "source"] + [f"P_ext = {P:g}" for P in P_EXTS] + ["mean"]
+CROSS_HEADER = ["check", "P_ext (Pa)", "eps2(A) (%)", "eps_max(A) (%)", "R^2_A", "eps2(P) (%)",
+                "eps_max(P) (%)", "R^2_P", "wall time ref / compared (s)", "fluid marches ref / compared"]
+
+
+def _cell(value, fmt) -> str:
+    if value is None or (isinstance(value, float) and not np.isfinite(value)):
+        return "-"
+    return fmt.format(value)
+
+
+def table1_markdown(rows: list[Row]) -> str:
+    """The Table 1 reproduction, one Markdown table per section."""
+    sections: dict[str, Table] = {}
+    for r in rows:
+        table = sections.setdefault(r.section, Table(TABLE_HEADER))
+        table.add([r.quantity, r.unit, r.source] + [_cell(r.values.get(P), r.fmt) for P in P_EXTS] +
+                  [_cell(r.values.get("mean"), r.fmt)])
+    parts = []
+    for section, table in sections.items():
+        title = f"**Table 1 {section}**" if section[:3] in ("(a)", "(b)") else f"**{section} (text of the paper)**"
+        parts.append(f"{title}\n\n{table.markdown()}")
+    return "\n".join(parts)
+
+
+def table1_csv(rows: list[Row]) -> Table:
+    """The rows of Table 1 with every value to 6 significant digits."""
+    table = Table(["section", "quantity", "unit", "source"] + [f"P_ext_{P:g}" for P in P_EXTS] + ["mean"])
+    for r in rows:
+        table.add([r.section, r.quantity, r.unit, r.source] +
+                  ["" if r.values.get(k) is None else f"{r.values[k]:.6g}" for k in (*P_EXTS, "mean")])
+    return table
+
+
+def cross_table(v: Validation) -> Table:
+    table = Table(CROSS_HEADER)
+    for c in v.crosschecks:
+        table.add([c["check"], f"{c['P_ext']:g}", f"{100 * c['eps2_A']:.3f}", f"{100 * c['epsmax_A']:.3f}",
+                   f"{c['R2_A']:.5f}", f"{100 * c['eps2_P']:.3f}", f"{100 * c['epsmax_P']:.3f}", f"{c['R2_P']:.5f}",
+                   f"{c['time_ref_s']:.2f} / {c['time_s']:.2f}", f"{c['marches_ref']} / {c['marches']}"])
+    return table
+
+
+def cross_summary_table(v: Validation) -> Table:
+    """The method and slice checks row by row; the load-path checks (st ramps vs fine) as their worst case."""
+    every = cross_table(v)
+    table = Table(CROSS_HEADER, [r for c, r in zip(v.crosschecks, every.rows) if "vs fine ramp" not in c["check"]])
+    path = [c for c in v.crosschecks if "vs fine ramp" in c["check"]]
+    if path:
+        worst = lambda k: max(c[k] for c in path)  # noqa: E731
+        table.add([f"st = {v.scene.loading.steps} ramps to each Pe_max vs the fine ramp (worst of {len(path)})",
+                   "all", f"{100 * worst('eps2_A'):.3f}", f"{100 * worst('epsmax_A'):.3f}",
+                   f"{min(c['R2_A'] for c in path):.5f}", f"{100 * worst('eps2_P'):.3f}",
+                   f"{100 * worst('epsmax_P'):.3f}", f"{min(c['R2_P'] for c in path):.5f}", "", ""])
+    return table
+
+
+def performance_text(v: Validation, text: dict) -> str:
+    t = v.timings
+    ramps, marches = t["one_simulation_ramp_s"], t["one_simulation_marches"]
+    st = t["one_simulation_steps"]
+    if not ramps:
+        return f"No st = {st} simulation to Pe_max = {PE_MAX_ROW_A:g} Pa was run.\n"
+    one = t["build_s"] + float(np.mean(ramps))
+    total = t.get("total_s", t["simulations_s"])
+    minutes = text["cost"]["minutes"]
+    return (f"Whole validation: {total:.1f} s wall time from the start of the command to the last table and "
+            f"plot ({t['simulations']} simulations in {t['simulations_s']:.1f} s; {t['cores']} cores shared "
+            f"with other work; Python start-up and imports add about a second). One simulation "
+            f"(one P_ext, st = {st} load steps to {PE_MAX_ROW_A:g} Pa, the scene's scheme): "
+            f"{float(np.mean(ramps)):.2f} s for the ramp (min {min(ramps):.2f}, max {max(ramps):.2f} s) plus "
+            f"{t['build_s']:.2f} s to build the models once (FE factorization, grids), i.e. about {one:.1f} s "
+            f"end to end, with {float(np.mean(marches)):.0f} fluid marches (single-slice RNSP solves) per "
+            f"simulation; the paper: about {minutes:g} min per simulation on a 2 GHz Pentium 4 "
+            f"(a ratio of about {minutes * 60 / one:.0f}, machines differing).\n")
+
+
+def summary_text(v: Validation, rows: list[Row], paper: dict, text: dict) -> str:
+    """The findings in a few sentences, from the table's own numbers and the paper's."""
+    st = v.scene.loading.steps
+    f = lambda x, fmt="{:.0f}": "-" if x is None else fmt.format(x)  # noqa: E731
+    me = find_row(rows, f"P_c^0(Pe_max = {PE_MAX_ROW_A:g} Pa)", "this code")
+    r_exp = find_row(rows, "this code vs paper measured", "relative")
+    r_num = find_row(rows, "this code vs paper simulated", "relative")
+    dA = find_row(rows, "Delta A_c^max", "this code (fine")
+    dA_rel = find_row(rows, "this code vs paper", section_start="(b)")
+    ratio = find_row(rows, "closure ratio Delta A_c^max / A_c(0)", "this code")
+    pe = find_row(rows, "Pe of maximal closure", "this code")
+    reo = find_row(rows, "reopening A_c(700 Pa) - A_c,min", "this code")
+    Re_Pe, Re_paper = text["flow"]["Re_Pe"], text["flow"]["Re"]
+    re = find_row(rows, f"Re = Q / (W nu) at Pe = {Re_Pe[0]:g} Pa", "this code")
+    q = find_row(rows, "Q at Pe = 200 Pa", "this code")
+    ratios = [x / R for Pe, R in zip(Re_Pe, Re_paper) for x in
+              find_row(rows, f"Re = Q / (W nu) at Pe = {Pe:g} Pa", "this code").values() if x is not None]
+    re_lo, re_hi = (min(ratios), max(ratios)) if ratios else (float("nan"), float("nan"))
+    exp_mean, num_mean = paper["P_c0_exp_at_Pe_max"]["mean"], paper["P_c0_num_at_Pe_max"]["mean"]
+    seg = [c for c in v.crosschecks if c["check"].startswith(v.scene.coupling.method)]
+    sl = [c for c in v.crosschecks if "slices" in c["check"]]
+    Ps = ", ".join(f"{p:g}" for p in v.options.p_exts)
+    vals = [me[p] for p in v.options.p_exts if me.get(p) is not None]
+    lines = [
+        f"- P_c^0 at Pe_max = {PE_MAX_ROW_A:g} Pa (assumed): {f(me.get('mean'))} Pa on average over P_ext = {Ps} Pa, "
+        f"against {exp_mean:g} Pa measured ({f(r_exp.get('mean'), '{:+.0f}')} %) and {num_mean:g} Pa simulated by the "
+        f"paper ({f(r_num.get('mean'), '{:+.0f}')} %); the paper's own simulation is "
+        f"{100 * (exp_mean - num_mean) / exp_mean:.0f} % below its measurement (it blames an underestimated "
+        "streamwise wall displacement)." + (
+            " This code's P_c^0(Pe_max) rises with P_ext, as the paper's simulated row does."
+            if len(vals) > 1 and np.all(np.diff(vals) > 0) else ""),
+        f"- Maximal closure Delta A_c^max: {f(dA.get('mean'), '{:.2f}')} mm^2 on average against the paper's "
+        f"{paper['dA_c_max']['mean']:g} mm^2 ({f(dA_rel.get('mean'), '{:+.0f}')} %)"
+        + ("; it decreases with P_ext as in the paper" if len(dAs := [dA[p] for p in v.options.p_exts
+                                                                     if dA.get(p) is not None]) > 1
+           and np.all(np.diff(dAs) < 0) else "")
+        + f". The closure ratio is {f(ratio.get('mean'), '{:.1f}')} % against about "
+        f"{100 * text['closure']['ratio']:g} %.",
+        f"- Pe of maximal closure: {', '.join(f(pe.get(p)) for p in v.options.p_exts)} Pa (paper: about "
+        f"{text['closure']['Pe_at_max']:g} Pa for all P_ext), and the duct reopens above it (A_c(700) - A_c,min = "
+        f"{', '.join(f(reo.get(p), '{:.2f}') for p in v.options.p_exts)} mm^2), as in the paper; both follow from "
+        "the assumed outlet law (see the assumptions).",
+        f"- Flux: Q(Pe = 200 Pa) = {f(q.get('mean'), '{:.1f}')} l/min on average, Re = Q / (W nu) = "
+        f"{f(re.get('mean'))} against the paper's Re of about {Re_paper[0]:g} at Pe = {Re_Pe[0]:g} Pa and its flow "
+        f"rates 'of the order of {text['flow']['flow_l_min']:g} l/min': this code's Re is {re_lo:.1f} to "
+        f"{re_hi:.1f} times the paper's over Pe = {', '.join(f'{p:g}' for p in Re_Pe)} Pa and the P_ext run (or the "
+        f"paper's Re uses other scales than Q / W and nu = {v.scene.flow.nu_air:g} m^2/s).",
+    ]
+    if seg:
+        lines.append(f"- Cross-checks: the scene's {v.scene.coupling.method} st = {st}, it = "
+                     f"{v.scene.coupling.iterations} scheme against a converged {v.options.snes_method} solve differs "
+                     f"by at most {100 * max(c['epsmax_A'] for c in seg):.2f} % of A_c(0) and "
+                     f"{100 * max(c['epsmax_P'] for c in seg):.2f} % of Pe_max in P_c^0 (eps_max)"
+                     + (f"; 5 against 10 slices by at most {100 * max(c['epsmax_A'] for c in sl):.2f} % of A_c(0) "
+                        f"and {100 * max(c['epsmax_P'] for c in sl):.2f} % of Pe_max (the paper: no significant "
+                        "difference)" if sl else "") + ".")
+    lines.append(f"- {performance_text(v, text).strip()}")
+    return "\n".join(lines) + "\n"
+
+
+def _fitted_text(v: Validation) -> str:
+    if v.fitted:
+        return (f"Fitted values applied (from `{v.fitted.get('_path', '?')}`, written by "
+                f"`{v.fitted.get('script', '?')}`, fitted on: {v.fitted.get('data', '?')}): "
+                + ", ".join(f"`{o}`" for o in v.overrides)
+                + f". {v.fitted.get('description', '')} These values are fitted, not predicted; the other numbers "
+                "are predictions.")
+    g, w = v.scene.geometry, v.scene.wall
+    return ("**Nothing was fitted by this code.** Every number of this code below is a prediction from the scene's "
+            f"values; E = {w.E / 1e6:g} MPa is the paper's own value (the authors calibrated it on their measured "
+            "A_c at Pe = 0, which they do not print). The assumed duct width W = "
+            f"{g.duct_width * 1e3:g} mm was chosen from Table 1b and the closure ratio of the text (A_c(0) = "
+            "Delta A_c^max / ratio, then a slope and intercept argument, [assumptions.md](assumptions.md)), so "
+            "A_c(Pe = 0) is not an independent check of the paper: it agrees with the implied values partly by "
+            "construction. Delta A_c^max, the Pe of maximal closure, the reopening, P_c^0 and the flux are not "
+            "tuned.")
+
+
+def _assumptions_text(v: Validation) -> str:
+    sc = v.scene
+    g, w, f, lo = sc.geometry, sc.wall, sc.flow, sc.loading
+    law = (f"constant Ps = {lo.Ps:g} Pa" if lo.outlet == "constant" else
+           "the table " + ", ".join(f"Ps({a:g} Pa) = {b:g} Pa" for a, b in zip(lo.outlet_Pe, lo.outlet_Ps))
+           + " (linear between, held beyond)")
+    grid = (f"the {f.nx} x {f.ny} clustered grid is the default, whose accuracy against the paper's grid "
+            "[rnsp.md](rnsp.md) measures" if (f.nx, f.ny) == (100, 140) else
+            f"not the default 100 x 140 grid whose accuracy [rnsp.md](rnsp.md) measures: a coarser run")
+    return f"""- Pe_max of Table 1 (a) is not stated: assumed {PE_MAX_ROW_A:g} Pa (the largest ramp). The row
+  "P_c^0(Pe = 600 Pa)" shows how much the comparison moves if it were 600 Pa.
+- The outlet pressure Ps(Pe): the paper imposes the measured P_c^16, whose curve is not
+  published; the scene's law is {law}, from the text alone (P_c^16 rising after Pe = 400 Pa up to
+  about 180 Pa). The Pe of maximal closure and the reopening follow this law: in this model A_c
+  decreases while Ps stays at its first value and increases once Ps rises, so "maximal closure near
+  400 Pa" is largely set by the kink of the assumed law (as the paper itself explains the reopening by
+  the rise of P_c^16); it is no independent confirmation.
+- Duct width W = {g.duct_width * 1e3:g} mm, window half-lengths a = {g.window_a * 1e3:g} mm,
+  b = {g.window_b * 1e3:g} mm, inlet at x = {g.x_in * 1e3:g} mm with a {f.inlet_profile} profile, air
+  (rho = {f.rho:g} kg/m^3, nu = {f.nu_air:g} m^2/s): assumed, see [assumptions.md](assumptions.md).
+- The wall: {w.element} elements on {w.n_circ} x {w.n_axial} x {w.n_thick} hexahedra (the paper: 150 8-node
+  hexahedra, which lock through the 0.3 mm wall, [structure.md](structure.md)); E = {w.E / 1e6:g} MPa and
+  nu = {w.nu:g} from the paper.
+- The flow grid is {f.nx} x {f.ny}, not the paper's 2000 x 1000 uniform ({grid}).
+- A_c is the integral of the minimum gap h_c(z) over the duct width, measured by this code's wall
+  model on lines across the duct; the paper's camera measured it from downstream.
+- Quasi-static, as in the paper: the inertial plateau below Pe = 200 Pa and the oscillations
+  above about 700 Pa are outside the model; the points beyond 700 Pa are shown but the paper has
+  no measured A_c there.
+"""
+
+
+def validation_report(v: Validation, rows: list[Row], paper: dict, text: dict, out_dir: Path,
+                      docs_path: Path) -> str:
+    """docs/validation.md from its template."""
+    sc = v.scene
+    st = sc.loading.steps
+    ov = ", ".join(f"`{o}`" for o in v.overrides) or "none"
+    rel = Path(os.path.relpath(Path(out_dir).resolve(), Path(docs_path).resolve().parent)).as_posix()
+    facts = (f"the closure of about {100 * text['closure']['ratio']:g} % reached near Pe = "
+             f"{text['closure']['Pe_at_max']:g} Pa for every P_ext, the reopening above it, the Reynolds numbers "
+             f"of the Pe intervals, the flow rate of the order of {text['flow']['flow_l_min']:g} l/min")
+    protocol = (f"Protocol: for each P_ext in {{{', '.join(f'{p:g}' for p in v.options.p_exts)}}} Pa, Pe is ramped "
+                f"from 0 to each Pe_max in {{{', '.join(f'{p:g}' for p in v.options.pe_maxs)}}} Pa in st = {st} load "
+                f"steps with the scene's outlet law Ps(Pe); a finer ramp of the same scheme, "
+                f"{v.options.fine_step:g} Pa steps from 0 to {max(v.options.pe_maxs):g} Pa, gives Delta A_c^max, the "
+                f"Pe of maximal closure (to +/- {v.options.fine_step / 2:g} Pa), the closure ratio and the curves "
+                f"of the plots. P_c^0(Pe_max) is the last step of the st = {st} ramp to {PE_MAX_ROW_A:g} Pa.")
+    template = Template((resources.files("monolithic_fsi") / "data" / "validation_report.md").read_text())
+    return template.substitute(
+        scene_line=(f"Scene: `{sc.name}`, overrides: {ov}. Flow grid {sc.flow.nx} x {sc.flow.ny}, "
+                    f"{sc.geometry.slices} slices, {sc.wall.element} wall, coupling `{sc.coupling.method}` st = {st}, "
+                    f"it = {sc.coupling.iterations}, cv = {sc.coupling.cv:g} m."),
+        summary=summary_text(v, rows, paper, text), text_facts=facts, fitted=_fitted_text(v), protocol=protocol,
+        table=table1_markdown(rows), out=rel, st=st, Pe_max_a=f"{PE_MAX_ROW_A:g}",
+        Pe_closure=f"{text['closure']['Pe_at_max']:g}", ratio_paper=f"{100 * text['closure']['ratio']:g}",
+        cross_table=cross_summary_table(v).markdown(), it=sc.coupling.iterations, snes_method=v.options.snes_method,
+        performance=performance_text(v, text), assumptions=_assumptions_text(v))

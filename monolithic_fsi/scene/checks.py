@@ -1,0 +1,87 @@
+"""Checks of a whole scene: the cross-field ones that a single range cannot express, and the
+fidelity warnings (settings that pass every check but were measured far from converged)."""
+from __future__ import annotations
+
+from ..errors import InputError
+from .profiles import check_profile, profile_table
+from .schema import Dynamics, Scene
+
+
+def check_scene(scene: Scene) -> None:
+    """Cross-field checks: the ones that a single range cannot express."""
+    g, w, lo = scene.geometry, scene.wall, scene.loading
+    R = g.D / 2
+    if g.x_out <= g.x_in:
+        raise InputError(f"geometry.x_out = {g.x_out!r} m: must be > geometry.x_in = {g.x_in!r} m")
+    if g.kind == "replica":
+        if max(-g.x_in, g.x_out) >= R:
+            raise InputError(f"geometry.x_in/x_out = {g.x_in!r}/{g.x_out!r} m: the fluid domain must lie within "
+                             f"the tube, |x| < D/2 = {R:g} m")
+        if g.window_a >= R:
+            raise InputError(f"geometry.window_a = {g.window_a!r} m: the window is larger than the tube, allowed range "
+                             f"(0, {R:g}) m (|x| < D/2)")
+        if g.window_a > max(-g.x_in, g.x_out):
+            raise InputError(f"geometry.window_a = {g.window_a!r} m: the window must lie inside the fluid domain "
+                             f"[{g.x_in:g}, {g.x_out:g}] m, allowed range (0, {min(-g.x_in, g.x_out):g}] m")
+        if 2 * g.window_b > g.pipe_diameter:
+            raise InputError(f"geometry.window_b = {g.window_b!r} m: the window is wider than the pipe, allowed range "
+                             f"(0, {g.pipe_diameter / 2:g}] m (2 b <= d)")
+    if g.duct_width > g.pipe_diameter:
+        raise InputError(f"geometry.duct_width = {g.duct_width!r} m: wider than the pipe, allowed range "
+                         f"(0, {g.pipe_diameter:g}] m")
+    if g.kind == "replica" and g.h_c0 >= g.pipe_diameter:
+        raise InputError(f"geometry.h_c0 = {g.h_c0!r} m: must be below the pipe diameter {g.pipe_diameter:g} m")
+    if g.kind == "profile":
+        check_profile(*profile_table(scene))
+        if w.model != "rigid":
+            raise InputError("wall.model = 'elastic' needs geometry.kind = 'replica' (a gap profile has no wall "
+                             "geometry); allowed with geometry.kind = 'profile': 'rigid'")
+    elif g.profile_x or g.profile_h or g.profile_csv:
+        raise InputError("geometry.profile_x/profile_h/profile_csv are only used with geometry.kind = 'profile'")
+    if w.thickness >= R:
+        raise InputError(f"wall.thickness = {w.thickness!r} m: must be below the tube radius, allowed range "
+                         f"(0, {R:g}) m")
+    if w.nu >= 0.5 and w.element != "q2q1":
+        raise InputError(f"wall.nu = {w.nu!r}: nu = 0.5 (incompressible) needs wall.element = 'q2q1'; with "
+                         f"'{w.element}' the allowed range is (-1, 0.5)")
+    if w.mesh and not scene.resolve(w.mesh).is_file():
+        raise InputError(f"wall.mesh = {w.mesh!r}: no such file ({scene.resolve(w.mesh)})")
+    check_dynamics(scene.dynamics)
+    if lo.outlet == "table":
+        check_table("loading.outlet_Pe", lo.outlet_Pe, "loading.outlet_Ps", lo.outlet_Ps)
+
+
+def check_table(x_key: str, xs: list, y_key: str, ys: list) -> None:
+    """A piecewise-linear table: as many y as x (at least one), x strictly increasing."""
+    if len(xs) != len(ys) or len(xs) < 1:
+        raise InputError(f"{x_key}/{y_key.split('.')[-1]}: need the same number (>= 1) of entries, got "
+                         f"{len(xs)} and {len(ys)}")
+    if any(b <= a for a, b in zip(xs, xs[1:])):
+        raise InputError(f"{x_key} = {xs}: must be strictly increasing")
+
+
+def check_dynamics(dyn: Dynamics) -> None:
+    if dyn.inlet == "table":
+        check_table("dynamics.table_t", dyn.table_t, "dynamics.table_Pe", dyn.table_Pe)
+    if dyn.added_mass == "value" and dyn.added_mass_value <= 0:
+        raise InputError("dynamics.added_mass_value must be > 0 kg/m^2 when dynamics.added_mass = 'value'")
+
+
+# Below these the fidelity study on the replica measured large errors (docs/tradeoff.md, against
+# its reference, studies.tradeoff.DEFAULT_REFERENCE): each entry is (test, message).
+_FIDELITY_WARNINGS = (
+    (lambda sc: sc.flow.model == "rnsp" and (sc.flow.nx < 50 or sc.flow.ny < 35),
+     lambda sc: f"flow.nx x flow.ny = {sc.flow.nx} x {sc.flow.ny} is below the smallest grid verified on the "
+                "replica (50 x 35: within 1 % on A_c); 25 x 16 was 0.9-6.9 % off on A_c and 3-16 % on P_c^0"),
+    (lambda sc: sc.geometry.slices < 5,
+     lambda sc: f"geometry.slices = {sc.geometry.slices}: fewer than the paper's 5; 3 slices were 3.4 % off "
+                "on A_c and 1 slice 10 %"),
+    (lambda sc: sc.wall.model == "elastic" and sc.wall.element == "hex1",
+     lambda sc: "wall.element = 'hex1' locks through the 0.3 mm latex (26 % of the converged deflection on the "
+                "paper's mesh, docs/structure.md); q2q1 is within 1.4 %"),
+)
+
+
+def fidelity_warnings(scene: Scene) -> list[str]:
+    """Settings that pass every check but were measured to be far from converged on the replica."""
+    return [message(scene) for test, message in _FIDELITY_WARNINGS if test(scene)]

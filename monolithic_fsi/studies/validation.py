@@ -1,0 +1,409 @@
+"""The paper's validation protocol (Chouly et al. 2009, 2.4 and Table 1) and the rows of its table.
+
+For each P_ext in {100, 200, 300, 500, 700} Pa the inlet pressure Pe is ramped from 0 to each
+Pe_max in {200, 400, 600, 800} Pa with the scene's scheme (the paper's segregated st = 8,
+it = 6) and the scene's outlet law Ps(Pe); a finer ramp (25 Pa steps, same scheme) locates the
+maximal closure. The quantities: P_c^0(Pe), P_c^16(Pe), A_c(Pe), the flux Q, Delta A_c^max =
+A_c(0) - min A_c, the Pe of maximal closure, the closure ratio Delta A_c^max / A_c(0).
+
+The paper's measured curves are not published, so nothing here invents or digitizes them. This
+code's numbers are compared only with numbers the paper prints (Table 1 and the facts of its
+text, both package data: data/paper_table1.csv, data/paper_text.toml). The error metrics of
+eq. 3, eq. 4 and R^2 need measured curves: they are computed when a user supplies them
+(``Options.measured``: P_ext -> a CSV in the format of ``metrics.read_measured_csv``), and
+otherwise between two simulations (cross-checks: the scene's scheme against a PETSc SNES method,
+5 against 10 slices, the st-step ramps against the fine ramp). No parameter is fitted here;
+fitted scene overrides are applied only when a file of them is given (``read_fitted``).
+"""
+from __future__ import annotations
+
+import csv
+import os
+import platform
+import time
+from dataclasses import dataclass, field, replace
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from ..build import build
+from ..errors import InputError, SolverError
+from ..loading import OutletLaw, fine_ramp, ramp
+from ..metrics import CurveErrors, curve_errors, read_measured_csv
+from ..scene import with_values
+from .compare import method_settings, run_method
+
+try:  # Python >= 3.11
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+P_EXTS = (100.0, 200.0, 300.0, 500.0, 700.0)  # paper 2.4
+PE_MAXS = (200.0, 400.0, 600.0, 800.0)  # paper 2.4
+PE_MAX_ROW_A = 800.0  # assumed (docs/validation.md): Pe_max of Table 1 (a) is not stated
+
+
+def _data(name: str) -> Path:
+    return Path(str(resources.files("monolithic_fsi") / "data" / name))
+
+
+PAPER_TABLE = _data("paper_table1.csv")
+PAPER_TEXT = _data("paper_text.toml")
+
+
+def read_paper_text(path: Path = PAPER_TEXT) -> dict:
+    """The numbers the paper's text prints (closure ratio, Pe of maximal closure, Re, flow, cost)."""
+    return tomllib.loads(Path(path).read_text())
+
+
+def read_paper_table(path: Path = PAPER_TABLE) -> dict:
+    """Table 1 of the paper: {quantity: {P_ext: value, ..., "mean": value}}."""
+    if not Path(path).is_file():
+        raise InputError(f"paper table '{path}': no such file (it holds Table 1 of the paper)")
+    lines = [ln for ln in Path(path).read_text().splitlines() if ln.strip() and not ln.startswith("#")]
+    out = {}
+    for row in csv.DictReader(lines):
+        out[row["quantity"]] = {P: float(row[f"P_ext_{P:g}"]) for P in P_EXTS} | {"mean": float(row["mean"])}
+    return out
+
+
+def read_fitted(path: Path) -> tuple[list[str], dict]:
+    """Fitted scene overrides (TOML: [overrides.SECTION] KEY = VALUE, with a description):
+    ([SECTION.KEY=VALUE], the file's table)."""
+    if not path.is_file():
+        raise InputError(f"--fitted '{path}': no such file")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"fitted values '{path}': not valid TOML: {exc}") from None
+    data["_path"] = str(path)
+    overrides = []
+    for sec, table in (data.get("overrides") or {}).items():
+        for key, value in table.items():
+            literal = ("true" if value else "false") if isinstance(value, bool) else repr(value)
+            overrides.append(f"{sec}.{key}={literal}")
+    return overrides, data
+
+
+# ---- data --------------------------------------------------------------------------------------
+@dataclass
+class Curve:
+    """One simulated load ramp: arrays per load step (SI)."""
+
+    label: str
+    P_ext: float
+    Pe: np.ndarray
+    Ps: np.ndarray
+    Q: np.ndarray
+    P_c0: np.ndarray
+    P_c16: np.ndarray
+    A_c: np.ndarray
+    converged: np.ndarray
+    iterations: np.ndarray
+    fluid_marches: int
+    wall_time_s: float
+
+    @classmethod
+    def from_run(cls, run, P_ext: float) -> "Curve":
+        r = run.result
+        return cls(run.label, P_ext, r.curve("Pe"), r.curve("Ps"), r.curve("Q"), r.curve("P_c0"), r.curve("P_c16"),
+                   r.curve("A_c"), np.array([bool(s.converged) for s in r.steps]),
+                   np.array([int(s.iterations) for s in r.steps]), run.fluid_marches, run.wall_time_s)
+
+    def closure(self) -> dict:
+        i = int(np.argmin(self.A_c))
+        dA = float(self.A_c[0] - self.A_c[i])
+        out = {"A_c0": float(self.A_c[0]), "A_c_min": float(self.A_c[i]), "dA_max": dA,
+               "Pe_at_max_closure": float(self.Pe[i]), "closure_ratio": dA / float(self.A_c[0])}
+        for Pe in (700.0, float(self.Pe[-1])):
+            if self.Pe[0] <= Pe <= self.Pe[-1]:
+                out[f"reopening_{Pe:g}"] = float(np.interp(Pe, self.Pe, self.A_c) - self.A_c[i])
+        return out
+
+    def at(self, what: str, Pe: float) -> float:
+        return float(np.interp(Pe, self.Pe, getattr(self, what)))
+
+    def as_dict(self) -> dict:
+        return {"label": self.label, "P_ext": self.P_ext, "Pe": self.Pe, "Ps": self.Ps, "Q": self.Q,
+                "P_c0": self.P_c0, "P_c16": self.P_c16, "A_c": self.A_c, "converged": self.converged.tolist(),
+                "iterations": self.iterations, "fluid_marches": self.fluid_marches,
+                "wall_time_s": self.wall_time_s}
+
+
+@dataclass
+class Options:
+    p_exts: tuple = P_EXTS
+    pe_maxs: tuple = PE_MAXS
+    fine_step: float = 25.0  # Pa, the ramp that locates the maximal closure
+    snes_method: str = "anderson"
+    crosscheck_p_exts: tuple = P_EXTS
+    slice_counts: tuple = (5, 10)
+    measured: dict = field(default_factory=dict)  # P_ext -> path of a measured-curve CSV
+    quick: bool = False
+
+
+@dataclass
+class MeasuredErrors:
+    """The paper's metrics of this code's fine ramp against a user-supplied measured curve."""
+
+    file: str
+    P: CurveErrors
+    A: CurveErrors
+    outlet: str  # "measured P_c16" (the paper's protocol) or "scene outlet law"
+    P_c0_at_Pe_max: float
+    dA_max: float
+
+
+@dataclass
+class Validation:
+    scene: object
+    options: Options
+    overrides: list
+    fitted: dict
+    curves: dict  # (P_ext, label) -> Curve
+    crosschecks: list  # dicts
+    measured_errors: dict  # P_ext -> MeasuredErrors
+    timings: dict
+
+
+# ---- the protocol ------------------------------------------------------------------------------
+def _solve(models, steps, coupling, label, P_ext, progress) -> Curve:
+    run = run_method(models, steps, coupling, label)
+    if run.result is None:
+        raise SolverError(f"validate: P_ext = {P_ext:g} Pa, {label}: {run.error}", reason=run.error)
+    c = Curve.from_run(run, P_ext)
+    capped = int(np.sum(~c.converged))
+    progress(f"P_ext = {P_ext:5.0f} Pa, {label}: {len(steps)} steps, {c.fluid_marches} marches, "
+             f"{c.wall_time_s:.2f} s" + (f", {capped} step(s) at the iteration cap" if capped else ""))
+    return c
+
+
+def check_options(scene, options: Options) -> dict:
+    """The checks of the protocol's input before anything is computed; returns the measured curves."""
+    if scene.wall.model != "elastic":
+        raise InputError("validate: the protocol needs an elastic wall (wall.model = 'elastic')")
+    for P in options.measured:
+        if P not in options.p_exts:
+            raise InputError(f"--measured {P:g}=...: P_ext = {P:g} Pa is not among the validated P_ext "
+                             f"({', '.join(f'{p:g}' for p in options.p_exts)})")
+    measured = {P: read_measured_csv(path) for P, path in options.measured.items()}
+    for P, m in measured.items():
+        if abs(m.Pe[0]) > 1e-9:
+            raise InputError(f"measured curve '{options.measured[P]}': the first row must be at Pe = 0 "
+                             f"(eq. 3 normalizes A_c by its value at Pe = 0); got Pe = {m.Pe[0]:g} Pa")
+    method_settings(scene, options.snes_method)
+    return measured
+
+
+def run_validation(scene, options: Options, progress=lambda m: None, overrides=(), fitted=None,
+                   t_start: float | None = None) -> Validation:
+    t_all = time.perf_counter() if t_start is None else t_start
+    measured = check_options(scene, options)
+    st = scene.loading.steps
+    base = scene.coupling
+    models = build(scene)
+    t_build = models.build_time_s
+    progress(f"built {scene.geometry.slices}-slice problem ({scene.wall.element} wall, {scene.flow.nx} x "
+             f"{scene.flow.ny} flow grid) in {t_build:.2f} s")
+    curves: dict = {}
+    crosschecks: list = []
+    t10 = None
+    models10 = None
+    for P in options.p_exts:
+        for Pe_max in options.pe_maxs:
+            curves[(P, f"st{st}_{Pe_max:g}")] = _solve(
+                models, scene.load_steps(ramp(Pe_max, st), P_ext=P), base,
+                f"{base.method} st = {st} to Pe_max = {Pe_max:g}", P, progress)
+        m = measured.get(P)
+        top = max(max(options.pe_maxs), float(m.Pe[-1]) if m is not None else 0.0)
+        # the paper's protocol: the outlet pressure is the measured P_c^16 when the user supplies it
+        outlet = OutletLaw(tuple(m.Pe), tuple(m.extra["P_c16"])) if m is not None and "P_c16" in m.extra else None
+        fine = _solve(models, scene.load_steps(fine_ramp(top, options.fine_step), P_ext=P, outlet=outlet), base,
+                      f"{base.method} fine ramp ({options.fine_step:g} Pa steps)", P, progress)
+        curves[(P, "fine")] = fine
+        if P in options.crosscheck_p_exts:
+            row_a = scene.load_steps(ramp(PE_MAX_ROW_A, st), P_ext=P)
+            ref = _solve(models, row_a, method_settings(scene, options.snes_method),
+                         f"{options.snes_method} (SNES) st = {st}", P, progress)
+            curves[(P, options.snes_method)] = ref
+            seg = curves.get((P, f"st{st}_{PE_MAX_ROW_A:g}"))
+            if seg is not None:
+                crosschecks.append(cross_check(f"{base.method} st = {st}, it = {scene.coupling.iterations} vs "
+                                               f"{options.snes_method} (cv = {scene.coupling.cv:g} m)", P, ref, seg))
+            n_a, n_b = options.slice_counts
+            if scene.geometry.slices == n_a:
+                if models10 is None:
+                    models10 = build(with_values(scene, geometry={"slices": n_b}))
+                    t10 = models10.build_time_s
+                    progress(f"built the {n_b}-slice problem in {t10:.2f} s")
+                c10 = _solve(models10, row_a, base, f"{base.method} st = {st}, {n_b} slices", P, progress)
+                curves[(P, f"slices{n_b}")] = c10
+                if seg is not None:
+                    crosschecks.append(cross_check(f"{n_a} vs {n_b} slices ({base.method} st = {st})", P, c10, seg))
+            # the st-point ramps against the fine ramp: path and load-step independence
+            for Pe_max in options.pe_maxs:
+                c = curves[(P, f"st{st}_{Pe_max:g}")]
+                if outlet is None and c.Pe.size >= 3:
+                    crosschecks.append(cross_check(f"st = {st} ramp to {Pe_max:g} Pa vs fine ramp", P, c, fine,
+                                                   normalizer_P=Pe_max))
+    measured_errors = {}
+    for P, m in measured.items():
+        fine = curves[(P, "fine")]
+        measured_errors[P] = MeasuredErrors(
+            file=str(options.measured[P]), P=curve_errors(m.Pe, m.P_c0, fine.Pe, fine.P_c0, float(m.Pe[-1])),
+            A=curve_errors(m.Pe, m.A_c, fine.Pe, fine.A_c, float(m.A_c[0])),
+            outlet="measured P_c16" if "P_c16" in m.extra else "scene outlet law",
+            P_c0_at_Pe_max=float(np.interp(PE_MAX_ROW_A, m.Pe, m.P_c0)) if m.Pe[-1] >= PE_MAX_ROW_A else float("nan"),
+            dA_max=float(m.A_c[0] - m.A_c.min()))
+    sims = [c for (P, lab), c in curves.items() if lab == f"st{st}_{PE_MAX_ROW_A:g}"]
+    timings = {"t_start": t_all, "simulations_s": time.perf_counter() - t_all, "build_s": t_build,
+               "build_10_slices_s": t10,
+               "simulations": len(curves),
+               "one_simulation_ramp_s": [c.wall_time_s for c in sims],
+               "one_simulation_marches": [c.fluid_marches for c in sims],
+               "one_simulation_steps": st, "cpu": platform.processor() or platform.machine(),
+               "cores": os.cpu_count()}
+    return Validation(scene, options, list(overrides), fitted or {}, curves, crosschecks, measured_errors, timings)
+
+
+def cross_check(label: str, P_ext: float, ref: Curve, other: Curve, normalizer_P: float = PE_MAX_ROW_A) -> dict:
+    """eps2, eps_max, R^2 of ``other`` against ``ref`` (ref in the role of the measured curve)."""
+    eA = curve_errors(ref.Pe, ref.A_c, other.Pe, other.A_c, float(ref.A_c[0]))
+    eP = curve_errors(ref.Pe, ref.P_c0, other.Pe, other.P_c0, normalizer_P)
+    return {"check": label, "P_ext": P_ext, "reference": ref.label, "compared": other.label,
+            "eps2_A": eA.eps2, "epsmax_A": eA.eps_max, "R2_A": eA.r2,
+            "eps2_P": eP.eps2, "epsmax_P": eP.eps_max, "R2_P": eP.r2,
+            "time_ref_s": ref.wall_time_s, "time_s": other.wall_time_s,
+            "marches_ref": ref.fluid_marches, "marches": other.fluid_marches}
+
+
+# ---- the rows of the table -----------------------------------------------------------------------
+@dataclass
+class Row:
+    """One row of the Table 1 reproduction: a quantity per P_ext and its mean."""
+
+    section: str
+    quantity: str
+    unit: str
+    source: str
+    values: dict  # P_ext (and "mean") -> value or None
+    fmt: str = "{:.1f}"
+
+
+def _rel(ours, paper):
+    return 100.0 * (ours - paper) / paper if (ours is not None and np.isfinite(ours) and paper) else None
+
+
+def table_rows(v: Validation, paper: dict, text: dict | None = None) -> list[Row]:
+    """Rows of the Table 1 reproduction: the paper's printed numbers beside this code's."""
+    text = read_paper_text() if text is None else text
+    ratio_paper = 100.0 * text["closure"]["ratio"]
+    Pe_closure_paper = text["closure"]["Pe_at_max"]
+    st = v.scene.loading.steps
+    ours = {P: v.curves[(P, f"st{st}_{PE_MAX_ROW_A:g}")] for P in v.options.p_exts
+            if (P, f"st{st}_{PE_MAX_ROW_A:g}") in v.curves}
+    fine = {P: v.curves[(P, "fine")] for P in v.options.p_exts}
+    clos = {P: c.closure() for P, c in fine.items()}
+    clos8 = {P: c.closure() for P, c in ours.items()}
+    rows: list[Row] = []
+
+    def add(section, quantity, unit, source, values, mean="auto", fmt="{:.1f}"):
+        vals = dict(values)
+        if mean == "auto":
+            xs = [vals[P] for P in P_EXTS if vals.get(P) is not None and np.isfinite(vals[P])]
+            vals["mean"] = float(np.mean(xs)) if xs else None
+            if xs and len(xs) < len(P_EXTS):
+                source += f" (mean over the {len(xs)} P_ext run)"
+        else:
+            vals["mean"] = mean
+        rows.append(Row(section, quantity, unit, source, vals, fmt))
+        return vals
+
+    def paper_row(section, key, quantity, unit, source, fmt):
+        vals = {P: paper[key][P] for P in P_EXTS}
+        return add(section, quantity, unit, source, vals, mean=paper[key]["mean"], fmt=fmt)
+
+    def rel_row(section, quantity, a: dict, b: dict):
+        vals = {P: _rel(a.get(P), b.get(P)) for P in P_EXTS}
+        both = [P for P in P_EXTS if vals[P] is not None]
+        mean = (_rel(a.get("mean"), b.get("mean")) if len(both) == len(P_EXTS) else
+                _rel(float(np.mean([a[P] for P in both])), float(np.mean([b[P] for P in both]))) if both else None)
+        return add(section, quantity, "%", "relative difference of the means" if len(both) == len(P_EXTS) else
+                   f"relative difference (mean: over the {len(both)} P_ext run)", vals, mean=mean, fmt="{:+.0f}")
+
+    A = "(a) P_c^0"
+    exp = paper_row(A, "P_c0_exp_at_Pe_max", "P_c,exp^0(Pe_max)", "Pa", "paper, measured", "{:.0f}")
+    num = paper_row(A, "P_c0_num_at_Pe_max", "P_c,num^0(Pe_max)", "Pa", "paper, simulated", "{:.0f}")
+    me = add(A, f"P_c^0(Pe_max = {PE_MAX_ROW_A:g} Pa)", "Pa", f"this code ({v.scene.coupling.method} st = {st})",
+             {P: float(c.P_c0[-1]) for P, c in ours.items()}, fmt="{:.0f}")
+    rel_row(A, "this code vs paper measured", me, exp)
+    rel_row(A, "this code vs paper simulated", me, num)
+    add(A, "P_c^0(Pe = 600 Pa), if Pe_max were 600 Pa", "Pa", "this code (fine ramp; sensitivity to the assumed "
+        "Pe_max)", {P: c.at("P_c0", 600.0) for P, c in fine.items()}, fmt="{:.0f}")
+    paper_row(A, "sigma_exp_P", "sigma_exp(P)", "Pa", "paper, measured", "{:.1f}")
+    _metric_rows(add, paper_row, A, "P", v)
+
+    B = "(b) A_c"
+    pdA = paper_row(B, "dA_c_max", "Delta A_c^max", "mm^2", "paper (measured, see note)", "{:.2f}")
+    mdA = add(B, "Delta A_c^max", "mm^2", f"this code (fine ramp, {v.options.fine_step:g} Pa steps)",
+              {P: c["dA_max"] * 1e6 for P, c in clos.items()}, fmt="{:.2f}")
+    rel_row(B, "this code vs paper", mdA, pdA)
+    add(B, "Delta A_c^max", "mm^2", f"this code (st = {st} ramp to {PE_MAX_ROW_A:g} Pa)",
+        {P: c["dA_max"] * 1e6 for P, c in clos8.items()}, fmt="{:.2f}")
+    add(B, "A_c(Pe = 0)", "mm^2", "this code", {P: c["A_c0"] * 1e6 for P, c in clos.items()}, fmt="{:.2f}")
+    add(B, f"A_c(Pe = 0) implied: Delta A_c^max / {text['closure']['ratio']:g}", "mm^2",
+        "derived from the paper's printed numbers (not printed itself)",
+        {P: paper["dA_c_max"][P] / text["closure"]["ratio"] for P in P_EXTS},
+        mean=paper["dA_c_max"]["mean"] / text["closure"]["ratio"], fmt="{:.1f}")
+    ratio = add(B, "closure ratio Delta A_c^max / A_c(0)", "%", "this code (fine ramp)",
+                {P: 100 * c["closure_ratio"] for P, c in clos.items()}, fmt="{:.1f}")
+    add(B, "closure ratio", "%", f"paper text: about {ratio_paper:g} % for all P_ext",
+        {P: ratio_paper for P in P_EXTS}, mean=ratio_paper, fmt="{:.0f}")
+    rel_row(B, "this code vs paper", ratio, {P: ratio_paper for P in P_EXTS} | {"mean": ratio_paper})
+    add(B, "Pe of maximal closure", "Pa", f"this code (fine ramp, +/- {v.options.fine_step / 2:g} Pa)",
+        {P: c["Pe_at_max_closure"] for P, c in clos.items()}, fmt="{:.0f}")
+    add(B, "Pe of maximal closure", "Pa", f"paper text: about {Pe_closure_paper:g} Pa for all P_ext",
+        {P: Pe_closure_paper for P in P_EXTS}, mean=Pe_closure_paper, fmt="{:.0f}")
+    add(B, "reopening A_c(700 Pa) - A_c,min", "mm^2", "this code (fine ramp); paper: reopens for 400-700 Pa, "
+        "no number", {P: (c["reopening_700"] * 1e6 if "reopening_700" in c else None) for P, c in clos.items()},
+        fmt="{:.2f}")
+    paper_row(B, "sigma_exp_A", "sigma_exp(A)", "mm^2", "paper, measured", "{:.2f}")
+    _metric_rows(add, paper_row, B, "A", v)
+
+    C = "(c) flow"
+    for Pe, Re_p in zip(text["flow"]["Re_Pe"], text["flow"]["Re"]):
+        re = add(C, f"Re = Q / (W nu) at Pe = {Pe:g} Pa", "-", "this code (fine ramp)",
+                 {P: c.at("Q", Pe) / (v.scene.geometry.duct_width * v.scene.flow.nu_air) for P, c in fine.items()},
+                 fmt="{:.0f}")
+        pr = add(C, f"Re at Pe = {Pe:g} Pa", "-", "paper text (P_ext not stated)", {P: Re_p for P in P_EXTS},
+                 mean=Re_p, fmt="{:.0f}")
+        rel_row(C, "this code vs paper", re, pr)
+    add(C, "Q at Pe = 200 Pa", "l/min", f"this code (fine ramp); paper: 'of the order of "
+        f"{text['flow']['flow_l_min']:g} l/min'", {P: c.at("Q", 200.0) * 6e4 for P, c in fine.items()}, fmt="{:.1f}")
+    add(C, f"Q at Pe = {PE_MAX_ROW_A:g} Pa", "l/min", "this code (fine ramp)",
+        {P: c.at("Q", PE_MAX_ROW_A) * 6e4 for P, c in fine.items()}, fmt="{:.1f}")
+    return rows
+
+
+def _metric_rows(add, paper_row, section, q, v: Validation):
+    label = {"eps2": "eps2", "epsmax": "eps_max", "R2": "R^2"}
+    for key, unit, fmt in (("eps2", "%", "{:.1f}"), ("epsmax", "%", "{:.1f}"), ("R2", "-", "{:.2f}")):
+        paper_row(section, f"{key}_{q}", f"{label[key]}({q})", unit, "paper, simulated vs measured", fmt)
+        if v.measured_errors:
+            scale = 100.0 if unit == "%" else 1.0
+            attr = {"eps2": "eps2", "epsmax": "eps_max", "R2": "r2"}[key]
+            vals = {P: getattr(getattr(e, q), attr) * scale for P, e in v.measured_errors.items()}
+            add(section, f"{label[key]}({q})", unit, "this code vs the user-supplied measured curves "
+                f"({', '.join(Path(e.file).name for e in v.measured_errors.values())})", vals, fmt=fmt)
+        else:
+            add(section, f"{label[key]}({q})", unit, "this code: n/a, needs the measured curves (not published; "
+                "supply them with --measured)", {}, mean=None, fmt=fmt)
+
+
+def find_row(rows: list[Row], quantity: str, source_start: str = "", section_start: str = "") -> dict:
+    """The values of the first row with that quantity (and source, section prefixes); {} if none."""
+    for r in rows:
+        if r.quantity == quantity and r.source.startswith(source_start) and r.section.startswith(section_start):
+            return r.values
+    return {}

@@ -1,0 +1,550 @@
+"""Linear-elastic latex wall (paper eq. 1) on a hex mesh, with scikit-fem: the factorized ``WallModel``.
+
+Small displacements, Hooke's law ``sigma = lambda tr(eps) I + 2 mu eps``, quasi-static.
+Three discretisations (``element``):
+
+- ``'hex1'``  trilinear 8-node hexahedra, full 2x2x2 Gauss integration (like the paper's mesh);
+- ``'hex2'``  triquadratic 27-node hexahedra on the same (trilinear) geometry, 3x3x3 Gauss;
+- ``'q2q1'``  mixed displacement-pressure (Taylor-Hood Q2-Q1): displacement Hex2, pressure Hex1,
+  ``2 mu (eps(u), eps(v)) - (p, div v) = f(v)``, ``-(div u, q) - (p, q) / lambda = 0``;
+  free of volumetric locking, allows nu = 0.5 (1 / lambda = 0).
+
+Boundary conditions: u = 0 on the 'clamped' facets (all components; all DOFs on those facets,
+through the thickness) unless ``dirichlet`` says otherwise. Pressure loads are consistent
+(virtual work) nodal loads ``F_i = -int p n . phi_i dA`` with n the outward normal of the wall:
+the water pressure P_ext on 'inner' pushes the wall away from the axis, the air pressure on
+'outer' pushes it towards the axis. The stiffness matrix is assembled, condensed and factorised
+(SuperLU) once; each later load is a sparse product plus one pair of triangular solves.
+
+Units: SI (m, Pa, N). The displacement DOF vector is skfem's ElementVector ordering.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.spatial import cKDTree
+from skfem import (Basis, BilinearForm, ElementHex1, ElementHex2, ElementVector, FacetBasis,
+                   Functional, LinearForm, MeshHex, asm)
+from skfem.helpers import ddot, div, dot, sym_grad, trace
+from skfem.models.elasticity import lame_parameters, linear_elasticity
+
+from ..errors import InputError, SolverError
+from .mesh import check_mesh, cyclic_facet_nodes, write_mesh
+from . import ELEMENTS
+_VOL_ORDER = {"hex1": 3, "hex2": 5, "q2q1": 5}  # Gauss: 2 resp. 3 points per direction
+_FACET_ORDER = {"hex1": 4, "hex2": 6, "q2q1": 6}  # exact for a linear pressure x basis fn
+
+
+# --------------------------------------------------------------------------- material
+
+@dataclass(frozen=True)
+class Material:
+    """Isotropic linear elastic material. E in Pa."""
+
+    E: float
+    nu: float
+
+    def validate(self, mixed: bool = False) -> None:
+        """InputError unless E > 0 and -1 < nu < 0.5 (0 < nu <= 0.5 if ``mixed``)."""
+        for name in ("E", "nu"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+                raise InputError(f"wall.{name} = {v!r} must be a real number")
+        if not (np.isfinite(self.E) and self.E > 0):
+            raise InputError(f"wall.E = {self.E!r} Pa must be > 0")
+        if mixed:
+            ok, rng = np.isfinite(self.nu) and 0 < self.nu <= 0.5, "0 < nu <= 0.5 (element 'q2q1')"
+        else:
+            ok = np.isfinite(self.nu) and -1 < self.nu < 0.5
+            rng = "-1 < nu < 0.5 (nu = 0.5 needs the mixed element 'q2q1')"
+        if not ok:
+            raise InputError(f"wall.nu = {self.nu!r} must satisfy {rng}")
+
+    @property
+    def mu(self) -> float:
+        return self.E / (2 * (1 + self.nu))
+
+    @property
+    def inv_lambda(self) -> float:
+        """1 / lambda (0 for an incompressible material)."""
+        return (1 + self.nu) * (1 - 2 * self.nu) / (self.E * self.nu) if self.nu != 0 else np.inf
+
+    @property
+    def lam(self) -> float:
+        return lame_parameters(self.E, self.nu)[0] if self.nu < 0.5 else np.inf
+
+
+# --------------------------------------------------------------------------- pure helpers
+
+def scalar_element(element: str):
+    return ElementHex1() if element == "hex1" else ElementHex2()
+
+
+def displacement_basis(mesh: MeshHex, element: str = "hex1", intorder: int | None = None):
+    """Vector (3-component) skfem Basis of the displacement."""
+    if element not in ELEMENTS:
+        raise InputError(f"wall.element = {element!r} must be one of {ELEMENTS}")
+    return Basis(mesh, ElementVector(scalar_element(element)),
+                 intorder=_VOL_ORDER[element] if intorder is None else intorder)
+
+
+def stiffness_matrix(basis, material: Material) -> sp.csr_matrix:
+    """Displacement-formulation stiffness K (Hooke, paper eq. 1)."""
+    lam, mu = lame_parameters(material.E, material.nu)
+    return asm(linear_elasticity(lam, mu), basis).tocsr()
+
+
+@BilinearForm
+def _deviatoric_part(u, v, w):
+    # (eps(u) : grad(v) is the same integrand and builds faster, but its different round-off
+    # changes results that depend on the path, so the validated form is kept. Measured when it
+    # was tried, not in docs/: 0.1 s faster; the growth rate fitted to a perturbed dynamic run at
+    # Pe = 43 Pa moved to -8.9 against the eigenvalue's -4.9 1/s (tests/test_dynamics.py), and
+    # the soft-wall coupling went from 814 to 1936 IQN-ILS marches)
+    return 2.0 * w["mu"] * ddot(sym_grad(u), sym_grad(v))
+
+
+@BilinearForm
+def _pressure_divergence(u, q, w):  # trial u (displacement), test q (pressure)
+    return -q * div(u)
+
+
+@BilinearForm
+def _pressure_mass(p, q, w):
+    return p * q
+
+
+def mixed_blocks(ubasis, pbasis, material: Material):
+    """Blocks (A, B, C) of the Q2-Q1 saddle matrix [[A, B^T], [B, -C / lambda]]."""
+    A = asm(_deviatoric_part, ubasis, mu=material.mu).tocsr()
+    B = asm(_pressure_divergence, ubasis, pbasis).tocsr()  # (Np, Nu)
+    C = asm(_pressure_mass, pbasis).tocsr()
+    return A, B, C
+
+
+def pressure_load_operator(fbasis) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray]:
+    """Consistent-load operator of a pressure on the facets of ``fbasis``.
+
+    Returns (G, X, w): G (N x nq) sparse with F = G @ p_q the nodal loads of the pressure values
+    p_q at the quadrature points X (3, nq) (undeformed coordinates); w (nq,) the area weights.
+    G[i, q] = -phi_i(x_q) . n(x_q) dA_q, n the outward normal.
+    """
+    n = np.asarray(fbasis.normals)  # (3, nf, nqp)
+    dx = fbasis.dx  # (nf, nqp)
+    nf, nqp = dx.shape
+    rows, vals = [], []
+    for j in range(fbasis.Nbfun):
+        phi = np.asarray(fbasis.basis[j][0])  # (3, nf, nqp)
+        vals.append(-(np.einsum("cfq,cfq->fq", phi, n) * dx).ravel())
+        rows.append(np.repeat(fbasis.element_dofs[j], nqp))
+    cols = np.tile(np.arange(nf * nqp), fbasis.Nbfun)
+    G = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), cols)),
+                      shape=(fbasis.N, nf * nqp)).tocsr()
+    G.eliminate_zeros()
+    X = np.asarray(fbasis.global_coordinates()).reshape(3, -1)
+    return G, X, dx.ravel().copy()
+
+
+def body_force_load(basis, f: Callable) -> np.ndarray:
+    """Load vector of a body force f(x) -> (3, ...) (N/m^3), for verification."""
+    @LinearForm
+    def form(v, w):
+        return dot(f(w.x), v)
+
+    return asm(form, basis)
+
+
+def l2_error(basis, u: np.ndarray, exact: Callable) -> float:
+    """|| u_h - u ||_L2 with u(x) -> (3, ...)."""
+    @Functional
+    def err(w):
+        d = w["uh"] - exact(w.x)
+        return dot(d, d)
+
+    return float(np.sqrt(err.assemble(basis, uh=basis.interpolate(u))))
+
+
+def _hex1_corners(mesh: MeshHex, cells: np.ndarray) -> np.ndarray:
+    return mesh.p[:, mesh.t[:, cells]]  # (3, 8, n)
+
+
+def locate_points(mesh: MeshHex, points: np.ndarray, tol: float = 1e-6,
+                  n_candidates: int = 16) -> tuple[np.ndarray, np.ndarray]:
+    """Element and reference coordinates (in [0, 1]^3) of each point (3, n) of the mesh.
+
+    Newton inversion of the trilinear map on the nearest elements (by centroid); the element
+    whose reference point lies least outside [0, 1]^3 wins, and its reference point is clipped
+    to the element (so points on a faceted surface within ``tol`` relative to the element size
+    are accepted). InputError for a point outside the mesh.
+
+    scikit-fem's ``Basis.probes`` is not used: its ``MeshHex.element_finder`` searches a split of
+    the hexahedra into tetrahedra with a round-off tolerance, and rejects the probe points of the
+    wall's outer surface (they lie on element faces), also when they are moved 1e-8 of the wall's
+    thickness inwards.
+    """
+    points = np.atleast_2d(np.asarray(points, float))
+    if points.shape[0] != 3:
+        raise InputError(f"probe points must have shape (3, n), got {points.shape}")
+    e1 = ElementHex1()
+    cent = mesh.p[:, mesh.t].mean(axis=1)
+    k = min(n_candidates, mesh.t.shape[1])
+    _, cand = cKDTree(cent.T).query(points.T, k=k)
+    cand = np.asarray(cand).reshape(points.shape[1], k)
+    npnt = points.shape[1]
+    best_e = np.full(npnt, -1)
+    best_X = np.zeros((3, npnt))
+    best_d = np.full(npnt, np.inf)
+    todo = np.arange(npnt)
+    for c in range(k):
+        # only the points not yet inside an element try their next candidate: most are found by
+        # the nearest centroid, and trying every candidate for every point dominated the wall's
+        # build time (docs/coupling.md)
+        cells = cand[todo, c]
+        corners = _hex1_corners(mesh, cells)  # (3, 8, n)
+        target = points[:, todo]
+        X = np.full((3, todo.size), 0.5)
+        for _ in range(30):
+            phi = np.array([e1.lbasis(X, i)[0] for i in range(8)])  # (8, n)
+            dphi = np.array([e1.lbasis(X, i)[1] for i in range(8)])  # (8, 3, n)
+            F = np.einsum("cin,in->cn", corners, phi)
+            J = np.einsum("cin,idn->ncd", corners, dphi)
+            dX = np.linalg.solve(J, (target - F).T[..., None])[..., 0].T
+            X = np.clip(X + dX, -1.0, 2.0)
+            if np.max(np.abs(dX)) < 1e-13:
+                break
+        d = np.max(np.maximum(np.maximum(-X, X - 1.0), 0.0), axis=0)
+        better = d < best_d[todo]
+        idx = todo[better]
+        best_d[idx], best_e[idx], best_X[:, idx] = d[better], cells[better], X[:, better]
+        todo = todo[best_d[todo] > 1e-12]
+        if todo.size == 0:
+            break
+    bad = np.nonzero(best_d > tol)[0]
+    if bad.size:
+        raise InputError(f"probe point {points[:, bad[0]].tolist()} (m) is outside the mesh "
+                         f"({bad.size} point(s) outside)")
+    return best_e, np.clip(best_X, 0.0, 1.0)
+
+
+def surface_points_xz(mesh: MeshHex, facets: np.ndarray, x, z, tol: float = 1e-9,
+                      quad: np.ndarray | None = None) -> np.ndarray:
+    """Points (3, n) of the faceted surface ``facets`` above/below the given (x, z) pairs.
+
+    Each facet (bilinear quad) is inverted in its (x, z) projection; the surface must be a
+    graph over (x, z) (true for the window's outer surface). InputError if (x, z) is off it.
+    """
+    x, z = np.broadcast_arrays(np.atleast_1d(np.asarray(x, float)),
+                               np.atleast_1d(np.asarray(z, float)))
+    x, z = x.ravel(), z.ravel()
+    facets = np.asarray(facets, dtype=np.int64)
+    if quad is None:
+        quad = cyclic_facet_nodes(mesh, facets)  # (nf, 4)
+    Q = mesh.p[:, quad]  # (3, nf, 4), cyclic
+    cent = Q.mean(axis=2)
+    k = min(8, facets.size)
+    _, cand = cKDTree(cent[[0, 2]].T).query(np.c_[x, z], k=k)
+    cand = np.asarray(cand).reshape(x.size, k)
+    out = np.full((3, x.size), np.nan)
+    best = np.full(x.size, np.inf)
+    target = np.vstack([x, z])
+    for c in range(k):
+        q = Q[:, cand[:, c], :]  # (3, n, 4)
+        s = np.full((2, x.size), 0.5)
+        for _ in range(30):
+            N = np.array([(1 - s[0]) * (1 - s[1]), s[0] * (1 - s[1]), s[0] * s[1],
+                          (1 - s[0]) * s[1]])
+            dN0 = np.array([-(1 - s[1]), 1 - s[1], s[1], -s[1]])
+            dN1 = np.array([-(1 - s[0]), -s[0], s[0], 1 - s[0]])
+            F = np.einsum("cnk,kn->cn", q[[0, 2]], N)
+            J = np.stack([np.einsum("cnk,kn->nc", q[[0, 2]], dN0),
+                          np.einsum("cnk,kn->nc", q[[0, 2]], dN1)], axis=-1)  # (n, 2, 2)
+            with np.errstate(all="ignore"):
+                ds = np.linalg.solve(J, (target - F).T[..., None])[..., 0].T
+            ds = np.nan_to_num(ds)
+            s = np.clip(s + ds, -1.0, 2.0)
+            if np.max(np.abs(ds)) < 1e-14:
+                break
+        d = np.max(np.maximum(np.maximum(-s, s - 1.0), 0.0), axis=0)
+        better = d < best
+        N = np.array([(1 - s[0]) * (1 - s[1]), s[0] * (1 - s[1]), s[0] * s[1], (1 - s[0]) * s[1]])
+        pts = np.einsum("cnk,kn->cn", q, N)
+        best[better], out[:, better] = d[better], pts[:, better]
+    if np.any(best > tol):
+        i = int(np.argmax(best))
+        raise InputError(f"(x, z) = ({x[i]:.6g}, {z[i]:.6g}) m is not over the surface")
+    return out
+
+
+def probe_matrix(basis, points: np.ndarray) -> sp.csr_matrix:
+    """Sparse P (3 n x N): (P @ u)[3 i + c] = component c of u at point i (interpolation)."""
+    mesh = basis.mesh
+    cells, X = locate_points(mesh, points)
+    selem = basis.elem.elem  # scalar element of the ElementVector
+    npnt = X.shape[1]
+    nb = basis.Nbfun // 3
+    rows, cols, vals = [], [], []
+    for j in range(nb):
+        phi = selem.lbasis(X, j)[0]  # H1 Lagrange: global value = reference value
+        for c in range(3):
+            rows.append(3 * np.arange(npnt) + c)
+            cols.append(basis.element_dofs[3 * j + c, cells])
+            vals.append(phi)
+    P = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(3 * npnt, basis.N)).tocsr()
+    P.eliminate_zeros()
+    return P
+
+
+def von_mises_cells(mesh: MeshHex, element: str, u: np.ndarray, material: Material):
+    """Von Mises stress (Pa) at element centres: sqrt(3/2 s:s), s = 2 mu dev(eps)."""
+    e = ElementVector(scalar_element(element))
+    cb = Basis(mesh, e, quadrature=(np.full((3, 1), 0.5), np.ones(1)))
+    eps = sym_grad(cb.interpolate(u))  # (3, 3, nel, 1)
+    tr = trace(eps)
+    dev = eps - tr / 3.0 * np.eye(3)[:, :, None, None]
+    s = 2.0 * material.mu * dev
+    return np.sqrt(1.5 * np.einsum("ijnq,ijnq->nq", s, s))[:, 0]
+
+
+def nodal_displacement(basis, u: np.ndarray) -> np.ndarray:
+    """(n_vertices, 3) displacement at the mesh vertices."""
+    return u[basis.nodal_dofs].T
+
+
+# --------------------------------------------------------------------------- model
+
+class WallModel:
+    """The factorised wall: assemble and factorise K once, then cheap loads and solves.
+
+    Parameters
+    ----------
+    mesh : skfem MeshHex with boundaries 'inner', 'outer' and (default BCs) 'clamped'.
+    material : Material (validated for the element).
+    element : 'hex1' | 'hex2' | 'q2q1'.
+    dirichlet : {boundary name: components}, components a string of 'xyz' fixed to 0 on all
+        DOFs of those facets. Default {'clamped': 'xyz'}.
+    extra_fixed_dofs : more DOF indices fixed to 0 (e.g. symmetry planes of a verification ring).
+    permc_spec : SuperLU column ordering (the default is the fastest measured: docs/structure.md).
+    """
+
+    def __init__(self, mesh: MeshHex, material: Material, element: str = "hex1",
+                 dirichlet: dict[str, str] | None = None,
+                 extra_fixed_dofs: np.ndarray | None = None,
+                 permc_spec: str = "MMD_AT_PLUS_A"):
+        if element not in ELEMENTS:
+            raise InputError(f"wall.element = {element!r} must be one of {ELEMENTS}")
+        material.validate(mixed=(element == "q2q1"))
+        dirichlet = {"clamped": "xyz"} if dirichlet is None else dict(dirichlet)
+        check_mesh(mesh, required=tuple(dict.fromkeys(("inner", "outer", *dirichlet))))
+        self.mesh, self.material, self.element = mesh, material, element
+        self.timings: dict[str, float] = {}
+        self.n_solves = 0
+        self.last_pressure: np.ndarray | None = None
+        self._quads: dict[str, np.ndarray] = {}
+
+        t0 = time.perf_counter()
+        self.basis = displacement_basis(mesh, element)
+        self.fixed = self._fixed_dofs(dirichlet, extra_fixed_dofs)
+        if self.fixed.size == 0:
+            raise InputError("wall: no clamped DOFs -- the stiffness matrix would be singular")
+        self.free = np.setdiff1d(np.arange(self.basis.N), self.fixed)
+        self.K, Kff = self._assemble()
+        self.timings["assemble"] = time.perf_counter() - t0
+
+        t0 = time.perf_counter()
+        self.lu = self._factorize(Kff, permc_spec)
+        self.timings["factorize"] = time.perf_counter() - t0
+
+        t0 = time.perf_counter()
+        self._load_ops = {}
+        for name in ("inner", "outer"):
+            fb = FacetBasis(mesh, self.basis.elem, facets=mesh.boundaries[name],
+                            intorder=_FACET_ORDER[element])
+            self._load_ops[name] = pressure_load_operator(fb)
+        self.timings["load_operators"] = time.perf_counter() - t0
+
+    # ---------------------------------------------------------------- setup
+    def _fixed_dofs(self, dirichlet, extra) -> np.ndarray:
+        names = {"x": "u^1", "y": "u^2", "z": "u^3"}
+        out = [np.asarray(extra, dtype=np.int64).ravel()] if extra is not None else []
+        for bname, comps in dirichlet.items():
+            bad = set(comps) - set("xyz")
+            if bad or not comps:
+                raise InputError(f"wall.dirichlet['{bname}'] = {comps!r}: components must be "
+                                 "a non-empty string of 'x', 'y', 'z'")
+            facets = self.mesh.boundaries[bname]
+            if len(facets) == 0:
+                continue
+            dofs = self.basis.get_dofs(facets)
+            out.append(np.asarray(dofs.all([names[c] for c in comps]), dtype=np.int64))
+        return np.unique(np.concatenate(out)) if out else np.zeros(0, dtype=np.int64)
+
+    def _assemble(self):
+        if self.element != "q2q1":
+            K = stiffness_matrix(self.basis, self.material)
+            return K, K[self.free][:, self.free]
+        self.pbasis = Basis(self.mesh, ElementHex1(), quadrature=self.basis.quadrature)
+        A, B, C = mixed_blocks(self.basis, self.pbasis, self.material)
+        self.mixed = (A, B, C)
+        Bf = B[:, self.free]
+        ilam = self.material.inv_lambda
+        Kff = sp.bmat([[A[self.free][:, self.free], Bf.T], [Bf, -ilam * C]], format="csc")
+        return A, Kff
+
+    def _factorize(self, Kff, permc_spec):
+        """SuperLU with symmetric ordering and no pivoting (fast: K is SPD, and the Q2-Q1 saddle
+        matrix has a non-zero -C / lambda block for nu < 0.5). For q2q1 the factor is checked on
+        a random right-hand side and, if poor, redone with threshold pivoting (MMD_ATA)."""
+        Kff = Kff.tocsc()
+        try:
+            lu = spla.splu(Kff, permc_spec=permc_spec, diag_pivot_thresh=0.0,
+                           options={"SymmetricMode": True})
+            if self.element != "q2q1" or self._factor_ok(Kff, lu):
+                return lu
+        except RuntimeError as exc:  # "Factor is exactly singular"
+            if self.element != "q2q1":
+                raise SolverError(f"wall: factorisation of the stiffness failed ({exc}); is the "
+                                  "wall held (clamped DOFs) against every rigid motion?",
+                                  reason="singular") from exc
+        self.timings["factor_fallback"] = 1.0
+        try:
+            return spla.splu(Kff, permc_spec="MMD_ATA")
+        except RuntimeError as exc:
+            raise SolverError(f"wall: factorisation of the saddle matrix failed ({exc})",
+                              reason="singular") from exc
+
+    def _factor_ok(self, K, lu, tol: float = 1e-8) -> bool:
+        """Relative residual of a random displacement-type load (zero pressure rows)."""
+        b = np.zeros(K.shape[0])
+        b[:self.free.size] = np.random.default_rng(0).standard_normal(self.free.size)
+        with np.errstate(all="ignore"):
+            x = lu.solve(b)
+        r = np.linalg.norm(K @ x - b) / np.linalg.norm(b)
+        self.timings["factor_check_residual"] = float(r)
+        return bool(np.all(np.isfinite(x)) and r <= tol)
+
+    # ---------------------------------------------------------------- sizes
+    @property
+    def n_dofs(self) -> int:
+        return self.basis.N
+
+    @property
+    def factor_nnz(self) -> int:
+        return int(self.lu.L.nnz + self.lu.U.nnz)
+
+    @property
+    def factor_bytes(self) -> int:
+        """Estimated memory of the factor: nnz(L + U) * 12 bytes (float64 value + int32 index)."""
+        return 12 * self.factor_nnz
+
+    # ---------------------------------------------------------------- loads
+    def load_operator(self, name: str = "outer") -> sp.csr_matrix:
+        """G (N x nq): nodal loads = G @ (pressures at the quadrature points of ``name``)."""
+        return self._load_ops[name][0]
+
+    def quadrature_points(self, name: str = "outer") -> np.ndarray:
+        """(3, nq) undeformed coordinates of the load quadrature points of ``name``."""
+        return self._load_ops[name][1]
+
+    def quadrature_weights(self, name: str = "outer") -> np.ndarray:
+        """(nq,) area weights (m^2) of the load quadrature points of ``name``."""
+        return self._load_ops[name][2]
+
+    def pressure_load(self, name: str, p_q: np.ndarray | float) -> np.ndarray:
+        """Nodal loads of pressures p_q (Pa; scalar or (nq,)) at the quadrature points of name."""
+        G = self._load_ops[name][0]
+        p_q = np.broadcast_to(np.asarray(p_q, float), (G.shape[1],))
+        return G @ p_q
+
+    def water_load(self, P_ext: float) -> np.ndarray:
+        """Nodal loads of the uniform water pressure P_ext (Pa) on 'inner'."""
+        return self.pressure_load("inner", float(P_ext))
+
+    def air_load_qp(self, p_q: np.ndarray) -> np.ndarray:
+        """Fast path: nodal loads of air pressures given at ``quadrature_points('outer')``."""
+        return self.pressure_load("outer", p_q)
+
+    def air_load(self, p_func: Callable) -> np.ndarray:
+        """Nodal loads of the air pressure p_func(x, y, z) (Pa, arrays) on 'outer'."""
+        X = self._load_ops["outer"][1]
+        return self.air_load_qp(np.asarray(p_func(X[0], X[1], X[2]), float))
+
+    # ---------------------------------------------------------------- solves
+    def solve_free(self, F_free: np.ndarray) -> np.ndarray:
+        """Displacement of the free DOFs for loads on them (columns: several right-hand sides);
+        for q2q1 the saddle system is solved with a zero pressure load, so this applies the
+        condensed displacement compliance."""
+        if self.element == "q2q1":
+            nu = self.free.size
+            rhs = np.concatenate([F_free, np.zeros((self.pbasis.N,) + F_free.shape[1:])])
+            sol = self.lu.solve(rhs)
+            self.last_pressure = sol[nu:]
+            return sol[:nu]
+        return self.lu.solve(F_free)
+
+    def solve(self, F: np.ndarray) -> np.ndarray:
+        """Displacement (N,) for nodal loads F (N,), fixed DOFs = 0, with the stored factor."""
+        F = np.asarray(F, float)
+        if F.shape != (self.basis.N,):
+            raise InputError(f"wall.solve: load vector has shape {F.shape}, "
+                             f"expected ({self.basis.N},)")
+        u = np.zeros(self.basis.N)
+        u[self.free] = self.solve_free(F[self.free])
+        if not np.all(np.isfinite(u)):
+            raise SolverError("wall.solve: non-finite displacement", reason="nan")
+        self.n_solves += 1
+        return u
+
+    # ---------------------------------------------------------------- probes, compliance
+    def probe(self, points: np.ndarray) -> sp.csr_matrix:
+        """P (3 n x N): displacement (ux, uy, uz) at points (3, n) of the mesh, row 3 i + c."""
+        return probe_matrix(self.basis, points)
+
+    def surface_points(self, x, z, name: str = "outer") -> np.ndarray:
+        """(3, n) points of the faceted surface ``name`` at the given (x, z) (for probes)."""
+        if name not in self._quads:
+            self._quads[name] = cyclic_facet_nodes(self.mesh, self.mesh.boundaries[name])
+        return surface_points_xz(self.mesh, self.mesh.boundaries[name], x, z,
+                                 quad=self._quads[name])
+
+    def boundary_dofs(self, name: str = "outer") -> np.ndarray:
+        """All displacement DOF indices on the facets of ``name``."""
+        return np.asarray(self.basis.get_dofs(self.mesh.boundaries[name]).all(), dtype=np.int64)
+
+    def selector(self, dofs: np.ndarray) -> sp.csr_matrix:
+        """Sparse S (len(dofs) x N) picking the given DOFs."""
+        dofs = np.asarray(dofs, dtype=np.int64)
+        return sp.csr_matrix((np.ones(dofs.size), (np.arange(dofs.size), dofs)),
+                             shape=(dofs.size, self.basis.N))
+
+    def compliance(self, P: sp.spmatrix, G: sp.spmatrix | None = None) -> np.ndarray:
+        """Dense C = P K^-1 G (rows of P, columns of G; G defaults to the 'outer' load operator):
+        u_probe = C @ p_q. Uses min(rows, cols) multi-RHS solves (K is symmetric)."""
+        G = self.load_operator("outer") if G is None else G
+        P = sp.csr_matrix(P)
+        G = sp.csc_matrix(G)
+        Pf, Gf = P[:, self.free], G[self.free, :]
+        if P.shape[0] <= G.shape[1]:
+            X = self.solve_free(np.asarray(Pf.T.todense()))  # K^-1 P^T (K = K^T)
+            return np.asarray((Gf.T @ X).T)
+        Y = self.solve_free(np.asarray(Gf.todense()))
+        return np.asarray(Pf @ Y)
+
+    # ---------------------------------------------------------------- output
+    def von_mises(self, u: np.ndarray) -> np.ndarray:
+        return von_mises_cells(self.mesh, self.element, u, self.material)
+
+    def write_fields(self, path, u: np.ndarray) -> Path:
+        """VTU or XDMF file with point data 'displacement' (m) and cell data 'von_mises' (Pa)."""
+        path = Path(path)
+        if path.suffix not in (".vtu", ".xdmf"):
+            raise InputError(f"wall.write_fields: '{path}' must end in .vtu or .xdmf")
+        return write_mesh(path, self.mesh,
+                          point_data={"displacement": nodal_displacement(self.basis, u)},
+                          cell_data={"von_mises": self.von_mises(u)})

@@ -1,0 +1,174 @@
+"""The finite-element latex wall as seen by the coupling (transfer between 3D wall and slices).
+
+Interface unknown d: the displacement DOFs of the wet (outer) surface of the window mesh.
+
+* Loads: slice k's pressure p_k(x) acts on the strip of the outer surface that the slice
+  covers (z within its edges); at the load quadrature points of the outer surface it is
+  interpolated linearly in x, so the air load is a fixed sparse matrix times the slice pressures
+  (virtual work, WallModel.load_operator). The water pressure P_ext acts on the inner surface.
+* Gaps: along the line z = z_k of the outer surface, the displacement (ux, uy) is probed at
+  points spaced finer than the elements; the deformed wall is the curve
+  (x + ux, h0(x) + uy) with h0 the exact undeformed gap of the replica (so the flow geometry
+  does not depend on the faceting of the mesh), resampled on the flow stations. Outside the
+  window the wall is the rigid support: h = h0.
+* A_c: h_c(z) = min over x of the deformed gap on ``n_area_lines`` lines across the duct,
+  integrated by the trapezoid rule (the camera of the paper sees every z); beyond the window
+  (|z| > b) the latex rests on the support and h_c = h_c0.
+
+Every map from d or p is linear but the resampling of the deformed curve.
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import InputError
+from ..geometry import Slices, constriction_area, constriction_height, replica_gap
+from .base import Wall, check_open
+
+
+def _line_probe_x(a: float, R: float, n: int) -> np.ndarray:
+    """x of n probe points over the window |x| <= a, uniform in the angle around the tube."""
+    t = np.arcsin(a / R)
+    return R * np.sin(np.linspace(-t, t, n))
+
+
+def _interp_matrix(x_nodes: np.ndarray, x_query: np.ndarray) -> sp.csr_matrix:
+    """Sparse linear-interpolation matrix from values on x_nodes to x_query (clamped ends)."""
+    xq = np.clip(x_query, x_nodes[0], x_nodes[-1])
+    i = np.clip(np.searchsorted(x_nodes, xq, side="right") - 1, 0, x_nodes.size - 2)
+    t = (xq - x_nodes[i]) / (x_nodes[i + 1] - x_nodes[i])
+    rows = np.repeat(np.arange(xq.size), 2)
+    cols = np.stack([i, i + 1], axis=1).ravel()
+    vals = np.stack([1 - t, t], axis=1).ravel()
+    return sp.csr_matrix((vals, (rows, cols)), shape=(xq.size, x_nodes.size))
+
+
+class FEWall(Wall):
+    """Adapter from a factorized ``elasticity.WallModel`` of the window to the coupling.
+
+    Besides the ``Wall`` interface it declares what the dynamics and the field output need:
+    ``model`` (the WallModel), ``interface_dofs`` (the DOFs of the wet outer surface, whose
+    displacements are d), ``load_matrix`` (N x n_slices nx: nodal loads of the station pressures)
+    and ``full_displacement``.
+    """
+
+    def __init__(self, model, x: np.ndarray, h0: np.ndarray, slices: Slices, *, window_a: float,
+                 window_b: float, R: float, h_c0: float, probes_per_element: int = 4, n_circ: int = 15,
+                 n_area_lines: int = 41, duct_width: float | None = None, dense: bool | None = None):
+        super().__init__(x, h0, slices.z, slices.width)
+        self.model = model
+        self.slices = slices
+        self.R, self.a, self.b, self.h_c0 = R, window_a, window_b, h_c0
+        self.interface_dofs = model.boundary_dofs("outer")
+        if np.intersect1d(self.interface_dofs, model.free).size == 0:
+            raise InputError("wall mesh: every node of the wet surface is clamped (the window has no free node), "
+                             "so the wall would be rigid; use at least wall.n_circ = 2 and wall.n_axial = 2 with "
+                             "hex1, or wall.model = 'rigid'")
+        self.size = self.interface_dofs.size
+        W = duct_width if duct_width is not None else float(slices.edges[-1] - slices.edges[0])
+
+        # loads: slice pressures on the stations -> pressures at the outer quadrature points
+        qp = model.quadrature_points("outer")
+        k = slices.index_of(qp[2])
+        Ix = _interp_matrix(self.x, qp[0])  # nq x nx
+        nx, ns = self.x.size, slices.count
+        rows, cols = Ix.nonzero()
+        vals = np.asarray(Ix[rows, cols]).ravel()
+        self._p_to_qp = sp.csr_matrix((vals, (rows, k[rows] * nx + cols)), shape=(qp.shape[1], ns * nx))
+        self.load_matrix = (model.load_operator("outer") @ self._p_to_qp).tocsc()  # N x (ns nx)
+        self._rest_unit = self._solve(model.water_load(1.0))[self.interface_dofs]
+
+        # gaps: probe lines on the outer surface, restricted to the outer DOFs (exact: the shape
+        # functions of the other nodes vanish on the outer faces)
+        self.x_probe = _line_probe_x(window_a, R, probes_per_element * n_circ + 1)
+        self.z_area = np.linspace(-W / 2, W / 2, n_area_lines)
+        # a slice whose centre line lies beyond the window (|z| >= b) runs over the rigid support:
+        # its gap stays h0 (no probe line)
+        slice_inside = np.abs(slices.z) < window_b
+        inside = np.abs(self.z_area) < window_b
+        lines = iter(self._probe_lines(np.concatenate([slices.z[slice_inside], self.z_area[inside]])))
+        self._line_probe = [next(lines) if k else None for k in slice_inside]
+        self._area_probe = [next(lines) if k else None for k in inside]
+        self._window = (self.x > -window_a) & (self.x < window_a)
+
+        # The dense compliance d = C p costs min(rows, columns) solves to build and pays off
+        # only after far more coupling iterations than a ramp takes (measured: docs/structure.md):
+        # off unless asked for.
+        self.dense = bool(dense)
+        self._C = model.compliance(model.selector(self.interface_dofs), self.load_matrix) if self.dense else None
+
+    # -- structure --------------------------------------------------------------------------------
+    def _solve(self, F: np.ndarray) -> np.ndarray:
+        self.structure_solves += 1
+        return self.model.solve(F)
+
+    def rest(self, P_ext: float) -> np.ndarray:
+        return P_ext * self._rest_unit
+
+    def response(self, p: np.ndarray) -> np.ndarray:
+        # air pushes on the outer surface: the load operator is for a pressure acting on it
+        pv = np.asarray(p, dtype=float).ravel()
+        if self._C is not None:
+            self.structure_solves += 1
+            return self._C @ pv
+        return self._solve(self.load_matrix @ pv)[self.interface_dofs]
+
+    def loaded_columns(self) -> np.ndarray:
+        return np.nonzero(np.asarray(abs(self.load_matrix).sum(axis=0)).ravel())[0]
+
+    def response_columns(self, columns: np.ndarray) -> np.ndarray:
+        """Dense columns of C by multi-right-hand-side solves (counted as one solve each)."""
+        columns = np.asarray(columns)
+        self.structure_solves += int(columns.size)
+        return self.model.compliance(self.model.selector(self.interface_dofs), self.load_matrix[:, columns])
+
+    def full_displacement(self, P_ext: float, p: np.ndarray) -> np.ndarray:
+        """Displacement of every DOF of the mesh under the water pressure P_ext and the air pressure
+        p (n_slices, nx) (for the field output)."""
+        return self._solve(self.model.water_load(P_ext) + self.load_matrix @ np.asarray(p, dtype=float).ravel())
+
+    def write_fields(self, path, P_ext: float, p: np.ndarray):
+        """The displacement (point data, m) and von Mises stress (cell data, Pa) of the mesh, VTU."""
+        from ..io import atomic_write_files
+
+        u = self.full_displacement(P_ext, p)
+        return atomic_write_files(path, lambda tmp: self.model.write_fields(tmp, u))
+
+    # -- geometry ---------------------------------------------------------------------------------
+    def _probe_lines(self, zs: np.ndarray) -> list[tuple[sp.csr_matrix, sp.csr_matrix]]:
+        """(ux, uy) probe matrices on the outer DOFs along the lines z = zs (one point search)."""
+        n = self.x_probe.size
+        xs = np.tile(self.x_probe, zs.size)
+        pts = self.model.surface_points(xs, np.repeat(zs, n), "outer")
+        P = self.model.probe(pts).tocsc()[:, self.interface_dofs].tocsr()
+        Px, Py = P[0::3], P[1::3]
+        return [(Px[i * n:(i + 1) * n], Py[i * n:(i + 1) * n]) for i in range(zs.size)]
+
+    def _deformed_line(self, d: np.ndarray, probe) -> tuple[np.ndarray, np.ndarray]:
+        Px, Py = probe
+        X = self.x_probe + Px @ d
+        Y = replica_gap(self.x_probe, self.h_c0, self.R) + Py @ d
+        return X, Y
+
+    def gap(self, d: np.ndarray, check: bool = True) -> np.ndarray:
+        h = self.h0.copy()
+        for k, probe in enumerate(self._line_probe):
+            if probe is None:
+                continue
+            X, Y = self._deformed_line(d, probe)
+            order = np.argsort(X)  # displacements are small: the curve stays a graph over x
+            h[k, self._window] = np.interp(self.x[self._window], X[order], Y[order])
+        return check_open(h, self.x, "latex wall") if check else h
+
+    def constriction_profile(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        h_c = np.full(self.z_area.size, self.h_c0)
+        for i, probe in enumerate(self._area_probe):
+            if probe is not None:
+                _, Y = self._deformed_line(d, probe)
+                h_c[i] = constriction_height(self.x_probe, Y[None, :])[0][0]
+        return self.z_area, h_c
+
+    def area(self, d: np.ndarray, profile: tuple[np.ndarray, np.ndarray] | None = None) -> float:
+        """A_c = trapezoid of h_c(z) over the duct (m^2); pass ``profile`` if already computed."""
+        return constriction_area(*(self.constriction_profile(d) if profile is None else profile))

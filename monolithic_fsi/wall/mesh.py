@@ -1,0 +1,262 @@
+"""Hexahedral meshes of the latex wall (a cylindrical-shell sector): generation, checks, files.
+
+Coordinates (docs/model.md): x along the duct, y up from the plate, z along the latex cylinder's
+axis. A shell point at angle theta (from the downward vertical) and radius r is
+``x = r sin(theta)``, ``y = y_axis - r cos(theta)``. Units: SI (m).
+
+Structured mesh: nodes on a (r, theta, z) tensor grid; element local axes (xi1, xi2, xi3) =
+(r, theta, z), which makes the element map orientation-positive. Named boundary facet sets:
+
+- ``inner`` (r = R - e, wet by the water), ``outer`` (r = R, wet by the air),
+- ``theta_min``, ``theta_max`` (sector only), ``end_zmin``, ``end_zmax``,
+- ``clamped`` (window meshes): the union of theta_min, theta_max, end_zmin, end_zmax -- the
+  faces through the thickness where the latex rests on the support.
+
+Files are scikit-fem's own (``MeshHex.save``/``MeshHex.load`` through meshio): VTU and XDMF keep
+the named boundaries as scikit-fem's cell data, Gmsh files as physical groups of boundary quads
+(a mesh made with gmsh itself is read the same way). Every mesh read is checked (``check_mesh``).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+from skfem import MeshHex
+from skfem.refdom import RefHex
+
+from ..errors import InputError
+
+REQUIRED_TAGS = ("clamped", "inner", "outer")
+MESH_SUFFIXES = (".vtu", ".xdmf", ".msh")
+
+# skfem MeshHex1 local node k sits at offset (d1, d2, d3) in (xi1, xi2, xi3)
+_SKFEM_OFFSETS = np.array([[0, 0, 0], [0, 0, 1], [0, 1, 0], [1, 0, 0],
+                           [0, 1, 1], [1, 0, 1], [1, 1, 0], [1, 1, 1]])
+
+
+def _corner_neighbours() -> np.ndarray:
+    """(8, 3): for each local node the three nodes one edge away, ordered so that the edge
+    vectors form a right-handed triple in a positively oriented element."""
+    index = {tuple(o): k for k, o in enumerate(_SKFEM_OFFSETS)}
+    out = np.empty((8, 3), dtype=np.int64)
+    for k, o in enumerate(_SKFEM_OFFSETS):
+        nb = [index[tuple(np.where(np.arange(3) == i, 1 - o, o))] for i in range(3)]
+        if np.prod(1 - 2 * o) < 0:  # an odd number of reversed axes: swap two edges
+            nb[0], nb[1] = nb[1], nb[0]
+        out[k] = nb
+    return out
+
+
+_CORNER_NEIGHBOURS = _corner_neighbours()
+
+
+@dataclass(frozen=True)
+class ShellMeshSpec:
+    """A structured hex mesh of a cylindrical shell (window sector or full ring).
+
+    The sector spans theta in [-theta_max, theta_max] with theta_max = asin(a / R_outer), unless
+    ``theta_range`` is given (then ``a`` is ignored). ``full_ring`` closes the mesh in theta
+    (verification only: no 'clamped' set, no theta faces). z spans [-b, b].
+    """
+
+    R_outer: float
+    thickness: float
+    a: float
+    b: float
+    y_axis: float
+    n_circ: int = 15
+    n_axial: int = 10
+    n_thick: int = 1
+    theta_range: tuple[float, float] | None = None
+    full_ring: bool = False
+
+    def validate(self) -> None:
+        n_circ_min = 3 if self.full_ring else 1
+        checks = [
+            ("R_outer", self.R_outer > 0, "> 0"),
+            ("thickness", 0 < self.thickness < self.R_outer, "in (0, R_outer)"),
+            ("b", self.b > 0, "> 0"),
+            ("n_circ", int(self.n_circ) == self.n_circ and self.n_circ >= n_circ_min,
+             ">= 1 (>= 3 for a ring)"),
+            ("n_axial", int(self.n_axial) == self.n_axial and self.n_axial >= 1, ">= 1"),
+            ("n_thick", int(self.n_thick) == self.n_thick and self.n_thick >= 1, ">= 1"),
+        ]
+        if not self.full_ring and self.theta_range is None:
+            checks.append(("a", 0 < self.a < self.R_outer, "in (0, R_outer)"))
+        for name, ok, rng in checks:
+            if not ok:
+                raise InputError(f"mesh.{name} = {getattr(self, name)!r} must be {rng}")
+        if self.theta_range is not None and not self.full_ring:
+            t0, t1 = self.theta_range
+            if not (-math.pi < t0 < t1 < math.pi):
+                raise InputError(f"mesh.theta_range = {self.theta_range!r} must satisfy "
+                                 "-pi < theta_min < theta_max < pi")
+
+    @property
+    def thetas(self) -> tuple[float, float]:
+        if self.full_ring:
+            return (0.0, 2 * math.pi)
+        if self.theta_range is not None:
+            return (float(self.theta_range[0]), float(self.theta_range[1]))
+        t = math.asin(self.a / self.R_outer)
+        return (-t, t)
+
+    @property
+    def n_elements(self) -> int:
+        return self.n_circ * self.n_axial * self.n_thick
+
+
+    def with_counts(self, **changes) -> "ShellMeshSpec":
+        """The same shell with other element counts (or other fields)."""
+        return replace(self, **changes)
+
+
+def shell_point(theta, r, z, y_axis: float) -> np.ndarray:
+    """Cartesian coordinates (3, ...) of shell points given (theta, r, z)."""
+    theta, r, z = np.broadcast_arrays(np.asarray(theta, float), np.asarray(r, float),
+                                      np.asarray(z, float))
+    return np.stack([r * np.sin(theta), y_axis - r * np.cos(theta), z])
+
+
+def _grid_index(spec: ShellMeshSpec):
+    """Node index array idx[j_r, i_theta, k_z] of the structured grid."""
+    nr, nz = spec.n_thick + 1, spec.n_axial + 1
+    nt = spec.n_circ if spec.full_ring else spec.n_circ + 1
+    return np.arange(nr * nt * nz).reshape(nr, nt, nz), nt
+
+
+def shell_mesh(spec: ShellMeshSpec) -> MeshHex:
+    """Generate the skfem hex mesh of ``spec`` with its named boundaries (see module doc)."""
+    spec.validate()
+    t0, t1 = spec.thetas
+    idx, nt = _grid_index(spec)
+    r = np.linspace(spec.R_outer - spec.thickness, spec.R_outer, spec.n_thick + 1)
+    th = np.linspace(t0, t1, spec.n_circ + 1)[:nt]
+    z = np.linspace(-spec.b, spec.b, spec.n_axial + 1)
+    R, T, Z = np.meshgrid(r, th, z, indexing="ij")
+    p = shell_point(T, R, Z, spec.y_axis).reshape(3, -1)
+
+    # element (j, i, k) -> its 8 nodes in skfem local order
+    j, i, k = np.meshgrid(np.arange(spec.n_thick), np.arange(spec.n_circ),
+                          np.arange(spec.n_axial), indexing="ij")
+    j, i, k = j.ravel(), i.ravel(), k.ravel()
+    t = np.empty((8, j.size), dtype=np.int64)
+    for loc, (d1, d2, d3) in enumerate(_SKFEM_OFFSETS):
+        t[loc] = idx[j + d1, (i + d2) % nt, k + d3]
+    mesh = MeshHex(p, t)
+    return mesh.with_boundaries(_structured_tags(mesh, spec, idx))
+
+
+def _facets_of_nodes(mesh: MeshHex, node_mask: np.ndarray) -> np.ndarray:
+    """Boundary facets whose four nodes all satisfy node_mask."""
+    bf = mesh.boundary_facets()
+    return bf[np.all(node_mask[mesh.facets[:, bf]], axis=0)]
+
+
+def _structured_tags(mesh: MeshHex, spec: ShellMeshSpec, idx: np.ndarray) -> dict:
+    n = mesh.p.shape[1]
+
+    def mask(sel):
+        m = np.zeros(n, dtype=bool)
+        m[np.asarray(sel).ravel()] = True
+        return m
+
+    tags = {
+        "inner": _facets_of_nodes(mesh, mask(idx[0])),
+        "outer": _facets_of_nodes(mesh, mask(idx[-1])),
+        "end_zmin": _facets_of_nodes(mesh, mask(idx[:, :, 0])),
+        "end_zmax": _facets_of_nodes(mesh, mask(idx[:, :, -1])),
+    }
+    if not spec.full_ring:
+        tags["theta_min"] = _facets_of_nodes(mesh, mask(idx[:, 0, :]))
+        tags["theta_max"] = _facets_of_nodes(mesh, mask(idx[:, -1, :]))
+        tags["clamped"] = np.unique(np.concatenate(
+            [tags[s] for s in ("theta_min", "theta_max", "end_zmin", "end_zmax")]))
+    return tags
+
+
+# --------------------------------------------------------------------------- checks
+
+def corner_jacobians(mesh: MeshHex) -> np.ndarray:
+    """Scaled corner Jacobians (n_cells, 8) of the hexahedra of ``mesh``.
+
+    det(e1, e2, e3) / (|e1| |e2| |e3|) with e the three edges leaving each corner: 1 for a
+    right-angled corner, <= 0 for an inverted or degenerate corner.
+    """
+    X = np.asarray(mesh.p, float)[:, np.asarray(mesh.t)].transpose(2, 1, 0)  # (nc, 8, 3)
+    e = X[:, _CORNER_NEIGHBOURS, :] - X[:, :, None, :]  # (nc, 8, 3, 3)
+    det = np.linalg.det(e)
+    scale = np.prod(np.linalg.norm(e, axis=-1), axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(scale > 0, det / np.where(scale > 0, scale, 1.0), 0.0)
+
+
+def check_mesh(mesh: MeshHex, required: tuple[str, ...] = REQUIRED_TAGS,
+               min_scaled_jacobian: float = 1e-6) -> None:
+    """Reject a mesh the structural model cannot use. Raises InputError naming the cause.
+
+    - not a first-order hexahedral mesh;
+    - an inverted or degenerate element (scaled corner Jacobian <= min_scaled_jacobian);
+    - a required boundary tag missing or empty ('clamped' empty: the stiffness is singular).
+    """
+    if not isinstance(mesh, MeshHex) or mesh.t.shape[0] != 8 or mesh.p.shape[0] != 3:
+        raise InputError(f"mesh: expected a hexahedral (8-node) 3D mesh, got {type(mesh).__name__}"
+                         f" with cells of {mesh.t.shape[0]} nodes")
+    s = corner_jacobians(mesh)
+    bad = np.nonzero(np.min(s, axis=1) <= min_scaled_jacobian)[0]
+    if bad.size:
+        e = int(bad[0])
+        c = int(np.argmin(s[e]))
+        kind = "inverted" if s[e, c] < 0 else "degenerate"
+        raise InputError(f"mesh: element {e} is {kind} (scaled Jacobian {s[e, c]:.3g} at its local "
+                         f"node {c}; {bad.size} bad element(s) in all); must be > {min_scaled_jacobian:g}")
+    tags = mesh.boundaries or {}
+    for name in required:
+        if name not in tags:
+            raise InputError(f"mesh: boundary tag '{name}' is missing (has: {sorted(tags)})")
+        if len(tags[name]) == 0:
+            extra = " -- no clamped nodes: the stiffness matrix would be singular" \
+                if name == "clamped" else ""
+            raise InputError(f"mesh: boundary tag '{name}' is empty{extra}")
+
+
+def cyclic_facet_nodes(mesh: MeshHex, facets: np.ndarray) -> np.ndarray:
+    """(nf, 4) nodes of the given facets in cyclic order, from the local face of the owning cell
+    (scikit-fem's reference faces list their nodes cyclically)."""
+    facets = np.asarray(facets, dtype=np.int64)
+    owner = mesh.f2t[0, facets]
+    local = np.argmax(mesh.t2f[:, owner] == facets[None, :], axis=0)
+    faces = np.asarray(RefHex.facets)[local]  # (nf, 4) local nodes
+    return mesh.t[faces.T, owner].T
+
+
+# --------------------------------------------------------------------------- files
+
+def write_mesh(path, mesh: MeshHex, point_data: dict | None = None,
+               cell_data: dict | None = None) -> Path:
+    """Write ``mesh``, its named boundaries and optional fields (.vtu, .xdmf or .msh)."""
+    path = Path(path)
+    if path.suffix not in MESH_SUFFIXES:
+        raise InputError(f"mesh file '{path}': suffix must be one of {', '.join(MESH_SUFFIXES)}")
+    mesh.save(path, point_data=point_data, cell_data={k: [np.asarray(v)] for k, v in (cell_data or {}).items()})
+    return path
+
+
+def read_mesh(path, required: tuple[str, ...] = REQUIRED_TAGS) -> MeshHex:
+    """Read a hex mesh (.vtu, .xdmf, .msh) with its named boundaries, and check it."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"mesh file '{path}' does not exist")
+    if path.suffix not in MESH_SUFFIXES:
+        raise InputError(f"mesh file '{path}': suffix must be one of {', '.join(MESH_SUFFIXES)}")
+    try:
+        mesh = MeshHex.load(path)
+    except Exception as exc:  # meshio and scikit-fem raise many types
+        raise InputError(f"mesh file '{path}' could not be read as a hexahedral mesh: {exc}") from exc
+    if not isinstance(mesh, MeshHex):
+        raise InputError(f"mesh file '{path}': element type must be 'hexahedron' (8-node), got "
+                         f"{type(mesh).__name__}")
+    check_mesh(mesh, required)
+    return mesh

@@ -1,0 +1,42 @@
+"""The examples of the documentation run: every ```python block of docs/api.md and
+docs/architecture.md, in order, each page in one namespace, in a scratch directory."""
+import re
+from pathlib import Path
+
+import pytest
+
+DOCS = Path(__file__).parents[1] / "docs"
+PAGES = ["api.md", "architecture.md"]
+
+
+def code_blocks(page: str) -> list[str]:
+    return re.findall(r"^```python\n(.*?)^```", (DOCS / page).read_text(), flags=re.S | re.M)
+
+
+@pytest.fixture
+def registries():
+    """The examples register new components: the registries are restored after each page."""
+    from monolithic_fsi.coupling import registry as methods
+    from monolithic_fsi.fluid import registry as flows
+    from monolithic_fsi.wall import registry as walls
+
+    saved = [(d, dict(d)) for d in (flows._FACTORIES, walls._FACTORIES, methods._SOLVERS)]
+    inner = list(methods._INNER)
+    yield
+    for d, copy in saved:
+        d.clear()
+        d.update(copy)
+    methods._INNER[:] = inner
+
+
+@pytest.mark.parametrize("page", PAGES)
+def test_examples_run(page, tmp_path, monkeypatch, registries):
+    monkeypatch.chdir(tmp_path)
+    blocks = code_blocks(page)
+    assert blocks, f"{page} has no examples"
+    namespace: dict = {"__name__": f"docs_{page.split('.')[0]}"}
+    for i, block in enumerate(blocks):
+        try:
+            exec(compile(block, f"{page}, example {i + 1}", "exec"), namespace)
+        except Exception as exc:  # name the example that failed
+            raise AssertionError(f"{page}, example {i + 1} failed: {type(exc).__name__}: {exc}\n{block}") from exc
