@@ -44,14 +44,19 @@ def test_every_method_converges_to_the_same_curves(comparison):
         assert np.max(np.abs(run.P_c0 - ref.P_c0)) < tol_P, run.label
 
 
-def test_papers_segregated_scheme_matches_the_tight_solution_to_a_stated_error(comparison):
-    # st = 8, it = 6, cv = 1e-3 mm: the paper accepts a step after 6 iterations; measured here,
-    # the curves stay within 0.1 mm^2 of A_c and 2 Pa of P_c^0 of the tight solution.
+def test_papers_segregated_scheme_is_as_close_as_its_residuals_allow(comparison):
+    # st = 8, it = 6, cv = 1e-3 mm: the paper accepts a step after 6 passes; the residual it reports
+    # is that of the displacement it accepts, so its error is bounded like every method's, with its
+    # own residual in place of cv (the bounds of the module docstring)
     scene, ref, runs = comparison
     seg = next(r for r in runs if r.label == "segregated")
     assert [s.iterations for s in seg.steps][1:] == [min(6, s.iterations) for s in seg.steps][1:]
-    assert np.max(np.abs(seg.A_c - ref.A_c)) < 0.1e-6
-    assert np.max(np.abs(seg.P_c0 - ref.P_c0)) < 2.0
+    W, rho, cv_ref = scene.geometry.duct_width, 0.75, scene.coupling.cv / 1e3
+    res = seg.result.curve("residual")
+    assert np.all(np.abs(seg.A_c - ref.A_c) <= 2 * W * (res + cv_ref) / (1 - rho))
+    assert np.all(np.abs(seg.P_c0 - ref.P_c0) <= 2 * (res + cv_ref) * scene.loading.Pe_max / scene.geometry.h_c0
+                  / (1 - rho))
+    assert np.any(res > scene.coupling.cv)  # (and the cap does leave steps unconverged here)
 
 
 def test_closure_and_physics_of_the_coupled_curves(comparison):

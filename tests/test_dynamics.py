@@ -149,14 +149,19 @@ def test_slow_ramp_converges_to_the_coupled_quasi_static_curve(cheap_reduced):
     A_qs = [red.problem.wall.area(r.outcome.d) for r in recs]
     dA = A_qs[0] - min(A_qs)
     assert dA > 1e-6  # the flow closes the duct by more than 1 mm^2
+    # the quasi-static lag of a linear system behind a ramp: for its slowest eigenvalue
+    # lambda = -sigma +- i omega, q - q_static = -(2 sigma / |lambda|^2) dq/dt; here dA_c/dt ~ dA / t_ramp
+    lag = max(2 * -r.max_real / (r.max_real**2 + (2 * np.pi * r.freq_Hz) ** 2) for r in curve) * dA / dyn.t_ramp
     for st, A, row in zip(steps, A_qs, curve):
         print(f"Pe = {st.Pe:5.1f} Pa: A_c full FE {A * 1e6:.4f}, modal equilibrium {row.A_c * 1e6:.4f}, "
-              f"slow ramp {samples[st.Pe] * 1e6:.4f} mm^2 (dA = {dA * 1e6:.3f} mm^2)")
-        # measured: modal (6 modes + Ritz vectors) vs full FE within 1.5 % of dA (truncation); the slow ramp
-        # within 0.1 % of dA of the modal equilibrium (the quasi-static limit of the same reduced model)
+              f"slow ramp {samples[st.Pe] * 1e6:.4f} mm^2 (dA = {dA * 1e6:.3f} mm^2, lag bound "
+              f"{lag * 1e6:.4f} mm^2)")
+        # the modal truncation (6 modes + 4 Ritz vectors of the flow loads on the rest geometry) against
+        # the full FE wall: measured within 1.5 % of dA (docs/dynamics.md), asserted at 2.5 %
         assert abs(row.A_c - A) < 0.025 * dA
-        assert abs(samples[st.Pe] - row.A_c) < 0.002 * dA, (st.Pe, samples[st.Pe], row.A_c)
-        assert abs(samples[st.Pe] - A) < 0.03 * dA
+        # the slow ramp against the quasi-static curve of the same reduced model: within twice its lag
+        # (the flow's stiffness and the ramp's start make the lag vary along the ramp)
+        assert abs(samples[st.Pe] - row.A_c) < 2 * lag, (st.Pe, samples[st.Pe], row.A_c, lag)
     assert res.ida["steps"] > 0 and res.ida["flow_solves"] > 0
 
 

@@ -20,11 +20,19 @@ def test_metrics_hand_values():
     assert r_squared(Pe, y, sim_Pe, sim, centred=False) == pytest.approx(1 - 1.0 / 0.5)
 
 
-def test_identical_curves():
+def test_a_shifted_curve_sampled_elsewhere():
+    # the simulation is the measurement shifted by c, on other Pe points: the interpolation of a
+    # piecewise-linear curve at its own breakpoints is exact, so every residual is -c:
+    # eps2 = eps_max = c / N, the paper's (centred) R^2 = 1, the uncentred one 1 - c^2 / var(y)
     Pe = np.linspace(0, 800, 9)
     y = 30e-6 - 5e-6 * np.sin(Pe / 800 * np.pi)
-    e = curve_errors(Pe, y, Pe, y, y[0])
-    assert e.eps2 == 0 and e.eps_max == 0 and e.r2 == 1.0
+    fine = np.linspace(0, 800, 33)  # contains every measured Pe
+    c = 0.2e-6
+    sim = np.interp(fine, Pe, y) + c
+    e = curve_errors(Pe, y, fine, sim, y[0])
+    assert e.eps2 == pytest.approx(c / y[0], rel=1e-9) and e.eps_max == pytest.approx(c / y[0], rel=1e-9)
+    assert e.r2 == pytest.approx(1.0, abs=1e-9)
+    assert r_squared(Pe, y, fine, sim, centred=False) == pytest.approx(1 - c**2 / np.var(y), rel=1e-9)
 
 
 def test_no_extrapolation():

@@ -6,13 +6,14 @@ from monolithic_fsi.errors import InputError, SolverError
 from monolithic_fsi.fluid.base import Fluid
 from monolithic_fsi.fluid.grids import eta_grid, x_grid
 from monolithic_fsi.fluid.rnsp import RNSP
+from monolithic_fsi.geometry import replica_gap
 
 FL = Fluid()
 R, HC = 24.5e-3, 1.84e-3
 
 
 def replica(x):
-    return HC + R - np.sqrt(R ** 2 - x ** 2)
+    return replica_gap(x, HC, R)
 
 
 @pytest.fixture(scope="module")

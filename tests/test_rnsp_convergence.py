@@ -12,13 +12,14 @@ import pytest
 
 from monolithic_fsi.fluid.base import Fluid
 from monolithic_fsi.fluid.rnsp import RNSP
+from monolithic_fsi.geometry import replica_gap
 
 FL = Fluid()
 R, HC = 24.5e-3, 1.84e-3
 
 
 def replica(x):
-    return HC + R - np.sqrt(R ** 2 - x ** 2)
+    return replica_gap(x, HC, R)
 
 
 def qoi(nx, ny, x_order=2, x_cluster=0.0, y_cluster=0.0, dp=400.0, q=0.05, solver="march"):

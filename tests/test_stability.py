@@ -16,9 +16,9 @@ Every (case, method) states what must happen (``EXPECT``):
 * ``Rejected(key)``: an InputError naming ``key`` before anything is computed.
 * ``Sensitive(step)``: the few pairs measured to flip between converging and stopping when the
   replica's gap is summed in another order (a 1-ulp change): at Pe = +-3000 Pa the flow solver's
-  automatic fallback (march / global Newton, two discretizations) switches between iterates, the
-  fixed-point map jumps by about 3e-5 m, and whether a method reaches cv = 1e-6 m is decided by
-  round-off. Either outcome is accepted, each clean: converged with the physical checks, or stopped
+  automatic fallback re-marches a slice with a stronger Peclet limiter on some iterates (another
+  discretization), the fixed-point map jumps by about 3e-5 m, and whether a method reaches
+  cv = 1e-6 m is decided by round-off. Either outcome is accepted, each clean: converged with the physical checks, or stopped
   at load step ``step`` (docs/stability.md).
 
 Never NaN, never a hang: no wall clock is used; every loop is bounded (coupling.max_iterations,

@@ -79,10 +79,21 @@ def test_crosschecks_small_and_finite(quick):
     assert seg["R2_A"] > 0.99 and seg["R2_P"] > 0.99
 
 
-def test_identical_runs_give_zero_metrics(quick):
-    c = quick[0].curves[(300.0, "fine")]
-    x = V.cross_check("self", 300.0, c, c)
-    assert x["eps2_A"] == 0 and x["epsmax_A"] == 0 and x["eps2_P"] == 0 and x["R2_A"] == 1 and x["R2_P"] == 1
+def test_cross_check_of_a_curve_and_its_coarse_sampling(quick):
+    # the st = 8 ramp to 800 Pa against the fine ramp through the same points: where their Pe meet
+    # (0, 400 and 800 Pa lie on both) the curves are two solves of the same state, so eps_max of the
+    # cross-check is at least their difference there, and it is bounded by the tolerance that the
+    # paper's scheme and the cap leave (the crosscheck rows of the protocol, below 2 % of A_c(0))
+    from dataclasses import replace
+
+    v = quick[0]
+    fine, st8 = v.curves[(300.0, "fine")], v.curves[(300.0, "st8_800")]
+    x = V.cross_check("check", 300.0, st8, fine)
+    common = [Pe for Pe in (0.0, 400.0, 800.0) if Pe in set(fine.Pe.tolist()) and Pe in set(st8.Pe.tolist())]
+    worst = max(abs(fine.at("A_c", Pe) - st8.at("A_c", Pe)) for Pe in common) / st8.A_c[0]
+    assert worst <= x["epsmax_A"] + 1e-15 and x["eps2_A"] <= x["epsmax_A"] < 0.02
+    same = V.cross_check("self", 300.0, fine, replace(fine, A_c=fine.A_c + 1e-7))  # a known shift
+    assert same["epsmax_A"] == pytest.approx(1e-7 / fine.A_c[0], rel=1e-9) and same["R2_A"] == pytest.approx(1.0)
 
 
 def _synthetic_measured(path, E: float):

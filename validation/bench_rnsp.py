@@ -22,6 +22,7 @@ from monolithic_fsi.errors import SolverError
 from monolithic_fsi.fluid.base import Fluid
 from monolithic_fsi.fluid.grids import eta_grid, x_grid
 from monolithic_fsi.fluid.rnsp import RNSP
+from monolithic_fsi.geometry import replica_gap
 
 FL = Fluid()
 R, HC = 24.5e-3, 1.84e-3
@@ -29,7 +30,7 @@ X_IN, X_OUT = -15e-3, 16e-3
 
 
 def replica(x):
-    return HC + R - np.sqrt(R ** 2 - x ** 2)
+    return replica_gap(x, HC, R)
 
 
 def numpy_march(eta, xh, hh, prof, flare=1.0, passes=2):

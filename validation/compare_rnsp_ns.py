@@ -44,7 +44,7 @@ from monolithic_fsi.fluid.rnsp import RNSP
 from monolithic_fsi.geometry import replica_gap
 from monolithic_fsi.io import atomic_savefig, atomic_write_csv, atomic_write_text
 
-FLUID = Fluid(rho=1.2, nu=1.5e-5)  # assumed standard air (DESIGN.md section 1)
+FLUID = Fluid(rho=1.2, nu=1.5e-5)  # assumed standard air (docs/assumptions.md)
 R, HC = 24.5e-3, 1.84e-3
 X_IN, X_OUT = -15e-3, 16e-3
 X_16 = 16e-3
