@@ -1,5 +1,8 @@
-"""The files a command writes from results: JSON (everything, SI units), CSV of the curves, the
-PNG figures (plots.py), the wall's fields (VTU). Every file is written atomically (io.py)."""
+"""The files a command writes from results: JSON (everything, SI units, with the provenance and
+the units of its quantities), CSV of the curves (units in the headers), the PNG figures
+(plots.py), the fields (VTU). Each command's files are written as one set (io.FileSet: staged,
+moved into place with a manifest last, the previous set's leftovers removed); every file is
+written atomically (io.py). docs/outputs.md lists every file, its schema and units."""
 from __future__ import annotations
 
 import time
@@ -8,11 +11,19 @@ from pathlib import Path
 import numpy as np
 
 from . import plots
-from .io import atomic_write_csv, atomic_write_files, atomic_write_json, atomic_write_text
+from .fields import write_field_series
+from .io import FileSet, atomic_write_csv, atomic_write_files, atomic_write_json, atomic_write_text
+from .provenance import SCHEMA_VERSION, provenance
+from .results import UNITS
 
-CURVE_COLUMNS = ["Pe", "Ps", "Q", "P_c0", "P_c16", "A_c"]
-DYNAMIC_COLUMNS = ["t", "Pe", "Ps", "Q", "P_c0", "P_c16", "A_c"]
-STABILITY_COLUMNS = ["Pe", "Ps", "Q", "A_c", "max_real", "freq_Hz"]
+# CSV columns: (attribute, header with its unit); the same units as the JSON (SI)
+CURVE_COLUMNS = [("Pe", "Pe [Pa]"), ("Ps", "Ps [Pa]"), ("Q", "Q [m^3/s]"), ("P_c0", "P_c0 [Pa]"),
+                 ("P_c16", "P_c16 [Pa]"), ("A_c", "A_c [m^2]"), ("converged", "converged"),
+                 ("iterations", "iterations"), ("residual", "residual [m]"), ("reason", "reason")]
+DYNAMIC_COLUMNS = [("t", "t [s]"), ("Pe", "Pe [Pa]"), ("Ps", "Ps [Pa]"), ("Q", "Q [m^3/s]"), ("P_c0", "P_c0 [Pa]"),
+                   ("P_c16", "P_c16 [Pa]"), ("A_c", "A_c [m^2]")]
+STABILITY_COLUMNS = [("Pe", "Pe [Pa]"), ("Ps", "Ps [Pa]"), ("Q", "Q [m^3/s]"), ("A_c", "A_c [m^2]"),
+                     ("max_real", "max_real [1/s]"), ("freq_Hz", "freq [Hz]")]
 
 
 def finite(obj):
@@ -30,40 +41,69 @@ def finite(obj):
     return obj
 
 
-def write_run(result, models, json_path: Path | None = None) -> list[Path]:
-    """The files the scene's [output] asks for; ``json_path`` overrides the JSON name. The wall's
-    fields (VTU) of the last load step are written for a wall that has them (the FE wall)."""
+VALIDATION_UNITS = {"Pe": "Pa", "Ps": "Pa", "P_ext": "Pa", "Q": "m^3/s", "P_c0": "Pa", "P_c16": "Pa",
+                    "A_c": "m^2", "wall_time_s": "s", "timings": "s", "closure": "1 (fraction of A_c at Pe = 0)",
+                    "options.p_exts": "Pa", "options.pe_maxs": "Pa", "options.fine_step": "Pa"}
+STABILITY_UNITS = {"Pe": "Pa", "Ps": "Pa", "Q": "m^3/s", "A_c": "m^2", "q": "m (modal amplitudes)",
+                   "max_real": "1/s", "freq_Hz": "Hz", "eigenvalues_real": "1/s", "eigenvalues_imag": "rad/s",
+                   "onset.Pe": "Pa", "onset.bracket": "Pa", "onset.freq_Hz": "Hz", "wall_time_s": "s",
+                   "model.frequencies_Hz": "Hz", "model.added_mass_per_area": "kg/m^2",
+                   "model.wall_mass_per_area": "kg/m^2", "model.timings": "s"}
+DYNAMIC_UNITS = {"t": "s", "Pe": "Pa", "Ps": "Pa", "Q": "m^3/s", "P_c0": "Pa", "P_c16": "Pa", "A_c": "m^2",
+                 "q": "m (modal amplitudes)", "v": "m/s", "steps.t": "s", "steps.A_c": "m^2", "steps.Pe": "Pa",
+                 "wall_time_s": "s", "model.frequencies_Hz": "Hz", "model.added_mass_per_area": "kg/m^2"}
+
+
+def document(kind: str, scene, data: dict, units: dict, **provenance_extra) -> dict:
+    """A result file's JSON: its schema name and version, the provenance, the units of its
+    quantities, then the data (the schemas: monolithic_fsi/data/schema/KIND.schema.json)."""
+    return finite({"schema": f"monolithic_fsi.{kind}", "schema_version": SCHEMA_VERSION,
+                   "provenance": provenance(scene, **provenance_extra), "units": units, **data})
+
+
+def _rows(items, columns) -> tuple[list[str], list[list]]:
+    return [h for _, h in columns], [[getattr(it, a) for a, _ in columns] for it in items]
+
+
+def manifest(scene, **state) -> dict:
+    """The manifest of a set: its provenance and the state of the result (complete, converged)."""
+    return {"schema_version": SCHEMA_VERSION, **state, "provenance": provenance(scene)}
+
+
+def write_run(result, models, out_dir: Path, json_path: Path | None = None) -> list[Path]:
+    """The files of a run that the scene's [output] asks for, as one set in ``out_dir`` (named
+    after the scene); ``json_path``: the JSON goes there instead, on its own. The fields of every
+    load step (fields.py: the wall for a wall that has them, the flow of every slice) are two
+    ParaView series, SCENE_wall.pvd and SCENE_flow.pvd."""
     scene = models.scene
-    out = Path(scene.output.directory)
-    written = []
-    if json_path or scene.output.json:
-        written.append(atomic_write_json(Path(json_path) if json_path else out / f"{scene.name}.json",
-                                         finite(result.to_dict())))
-    if scene.output.csv:
-        written.append(atomic_write_csv(out / f"{scene.name}_curves.csv", CURVE_COLUMNS,
-                                        [[getattr(s, c) for c in CURVE_COLUMNS] for s in result.steps]))
-    if scene.output.png and result.steps:
-        written.append(plots.run_curves(result, out / f"{scene.name}_curves.png"))
-    if scene.output.vtu and result.steps:
-        last = result.steps[-1]
-        path = models.wall.write_fields(out / f"{scene.name}_wall.vtu", last.P_ext, np.array([f.p for f in last.flow]))
-        written += [path] if path is not None else []
+    name = scene.name
+    state = {"complete": result.complete, "converged": result.converged}
+    with FileSet(out_dir, name, manifest(scene, **state),
+                 stale=(f"{name}_wall_[0-9]*.vtu", f"{name}_flow_[0-9]*.vts")) as fs:
+        out = fs.staging
+        if scene.output.json and not json_path:
+            atomic_write_json(out / f"{name}.json", document("run", scene, result.to_dict(), UNITS))
+        if scene.output.csv:
+            atomic_write_csv(out / f"{name}_curves.csv", *_rows(result.steps, CURVE_COLUMNS))
+        if scene.output.png and result.steps:
+            plots.run_curves(result, out / f"{name}_curves.png")
+        if scene.output.vtu and result.steps:
+            write_field_series(result, models, out, name)
+    written = list(fs.committed)
+    if json_path:
+        written.append(atomic_write_json(json_path, document("run", scene, result.to_dict(), UNITS)))
     return written
 
 
 def write_validation(v, out_dir: Path, paper: dict, text: dict, docs_path: Path | None,
                      progress=lambda m: None):
-    """table1.md/.csv, crosschecks.md/.csv, curves.png, closure.png, validation.json and the report."""
+    """table1.md/.csv, crosschecks.md/.csv, curves.png, closure.png, validation.json as one set
+    ("validation") in ``out_dir``; then the report at ``docs_path``."""
     from .reports import cross_table, table1_csv, table1_markdown, validation_report
     from .studies.validation import table_rows
 
     out_dir = Path(out_dir)
     rows = table_rows(v, paper, text)
-    written = [atomic_write_text(out_dir / "table1.md", table1_markdown(rows)),
-               atomic_write_text(out_dir / "table1.csv", table1_csv(rows).csv()),
-               *cross_table(v).write(out_dir, "crosschecks"),
-               plots.validation_curves(v, paper, text, out_dir / "curves.png"),
-               plots.validation_closure(v, paper, text, out_dir / "closure.png")]
     v.timings["total_s"] = time.perf_counter() - v.timings["t_start"]
     data = {"scene": v.scene.name, "overrides": v.overrides, "fitted": v.fitted,
             "options": {"p_exts": v.options.p_exts, "pe_maxs": v.options.pe_maxs, "fine_step": v.options.fine_step,
@@ -75,7 +115,15 @@ def write_validation(v, out_dir: Path, paper: dict, text: dict, docs_path: Path 
             "measured_errors": {f"{P:g}": {"file": e.file, "outlet": e.outlet, "P": vars(e.P), "A": vars(e.A)}
                                 for P, e in v.measured_errors.items()},
             "timings": {k: x for k, x in v.timings.items() if k != "t_start"}}
-    written.append(atomic_write_json(out_dir / "validation.json", finite(data)))
+    with FileSet(out_dir, "validation", manifest(v.scene, complete=True)) as fs:
+        tmp = fs.staging
+        atomic_write_text(tmp / "table1.md", table1_markdown(rows))
+        atomic_write_text(tmp / "table1.csv", table1_csv(rows).csv())
+        cross_table(v).write(tmp, "crosschecks")
+        plots.validation_curves(v, paper, text, tmp / "curves.png")
+        plots.validation_closure(v, paper, text, tmp / "closure.png")
+        atomic_write_json(tmp / "validation.json", document("validation", v.scene, data, VALIDATION_UNITS))
+    written = list(fs.committed)
     if docs_path is not None:
         written.append(atomic_write_text(docs_path, validation_report(v, rows, paper, text, out_dir, Path(docs_path))))
     for p in written:
@@ -84,45 +132,52 @@ def write_validation(v, out_dir: Path, paper: dict, text: dict, docs_path: Path 
 
 
 def write_stability(result, scene, out_dir: Path) -> list[Path]:
-    out_dir = Path(out_dir)
+    """JSON, CSV and plot of the stability curve, as the set SCENE_stability in ``out_dir``."""
     name = f"{scene.name}_stability"
-    written = []
-    if scene.output.json:
-        written.append(atomic_write_json(out_dir / f"{name}.json", finite(result.to_dict())))
-    if scene.output.csv:
-        written.append(atomic_write_csv(out_dir / f"{name}.csv", STABILITY_COLUMNS,
-                                        [[getattr(r, c) for c in STABILITY_COLUMNS] for r in result.curve]))
-    if scene.output.png:
-        written.append(plots.stability(result, out_dir / f"{name}.png"))
-    return written
+    with FileSet(out_dir, name, manifest(scene, complete=True, onset=result.onset is not None)) as fs:
+        if scene.output.json:
+            atomic_write_json(fs.staging / f"{name}.json",
+                              document("stability", scene, result.to_dict(), STABILITY_UNITS))
+        if scene.output.csv:
+            atomic_write_csv(fs.staging / f"{name}.csv", *_rows(result.curve, STABILITY_COLUMNS))
+        if scene.output.png:
+            plots.stability(result, fs.staging / f"{name}.png")
+    return fs.committed
 
 
 def write_dynamic(result, scene, out_dir: Path, quasi_static=None) -> list[Path]:
-    """JSON, CSV of the samples, the plot, and the wall every dynamics.vtu_every samples (VTU + PVD)."""
-    out_dir = Path(out_dir)
+    """JSON, CSV of the samples, the plot, and the wall every dynamics.vtu_every samples and at
+    the last one (VTU + PVD), as the set SCENE_dynamic in ``out_dir``."""
     name = f"{scene.name}_dynamic"
-    written = []
     o = scene.output
-    if o.json:
-        written.append(atomic_write_json(out_dir / f"{name}.json", finite(result.to_dict())))
-    if o.csv:
-        written.append(atomic_write_csv(out_dir / f"{name}.csv", DYNAMIC_COLUMNS,
-                                        [[getattr(s, c) for c in DYNAMIC_COLUMNS] for s in result.samples]))
-    if o.png:
-        written.append(plots.dynamic(result, out_dir / f"{name}.png", quasi_static))
-    every = result.dynamics.get("vtu_every", 0)
-    if o.vtu and every:
-        red = result.reduced
-        model = red.problem.wall.model
-        u_rest = model.solve(model.water_load(red.P_ext))
-        entries = []
-        for i, s in enumerate(result.samples[::every]):
-            u = u_rest + red.basis.phi @ np.asarray(s.q)
-            f = out_dir / f"{name}_{i:04d}.vtu"
-            atomic_write_files(f, lambda tmp, u=u: model.write_fields(tmp, u))
-            entries.append(f'  <DataSet timestep="{s.t:.6g}" file="{f.name}"/>')
-            written.append(f)
-        pvd = ('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n <Collection>\n'
-               + "\n".join(entries) + "\n </Collection>\n</VTKFile>\n")
-        written.append(atomic_write_text(out_dir / f"{name}.pvd", pvd))
-    return written
+    with FileSet(out_dir, name, manifest(scene, complete=not result.stopped, stopped=result.stopped),
+                 stale=(f"{name}_[0-9][0-9][0-9][0-9].vtu",)) as fs:
+        tmp = fs.staging
+        if o.json:
+            atomic_write_json(tmp / f"{name}.json", document("dynamic", scene, result.to_dict(), DYNAMIC_UNITS))
+        if o.csv:
+            atomic_write_csv(tmp / f"{name}.csv", *_rows(result.samples, DYNAMIC_COLUMNS))
+        if o.png:
+            plots.dynamic(result, tmp / f"{name}.png", quasi_static)
+        every = result.dynamics.get("vtu_every", 0)
+        if o.vtu and every:
+            _write_dynamic_wall(result, tmp, name, every)
+    return fs.committed
+
+
+def _write_dynamic_wall(result, out_dir: Path, name: str, every: int) -> None:
+    red = result.reduced
+    model = red.problem.wall.model
+    u_rest = model.solve(model.water_load(red.P_ext))
+    entries = []
+    shown = result.samples[::every]
+    if result.samples[-1] is not shown[-1]:  # the last state always (where a stopped run ended)
+        shown.append(result.samples[-1])
+    for i, s in enumerate(shown):
+        u = u_rest + red.basis.phi @ np.asarray(s.q)
+        f = out_dir / f"{name}_{i:04d}.vtu"
+        atomic_write_files(f, lambda tmp, u=u: model.write_fields(tmp, u, full=True))
+        entries.append(f'  <DataSet timestep="{s.t:.6g}" file="{f.name}"/>')
+    pvd = ('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n <Collection>\n'
+           + "\n".join(entries) + "\n </Collection>\n</VTKFile>\n")
+    atomic_write_text(out_dir / f"{name}.pvd", pvd)

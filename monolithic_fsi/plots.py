@@ -46,7 +46,7 @@ def run_curves(result, path: Path) -> Path:
     for ax in (ax_p, ax_a):
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    fig.suptitle(f"{result.scene}: {result.totals.method}, {result.flow_model} flow"
+    fig.suptitle(f"{result.scene}: {result.totals.method}, {result.flow_model} flow, P$_{{ext}}$ = {steps[0].P_ext:g} Pa"
                  + ("" if result.complete else " (stopped early: see the JSON)"))
     fig.tight_layout()
     return atomic_savefig(fig, path, dpi=120)

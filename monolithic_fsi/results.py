@@ -73,21 +73,54 @@ class RunTotals:
 
 
 @dataclass
+class Failure:
+    """Why a ramp stopped: the failed load step, the method's reason (PETSc's converged reason for
+    the SNES methods) and the residual history of its last attempt (m)."""
+
+    message: str
+    reason: str
+    residual_history: list[float]
+    load_step: int  # 1-based index of the failed step in the ramp
+    Pe: float  # Pa, its inlet pressure
+
+
+@dataclass
 class RunResult:
     scene: str
     method: str
     flow_model: str
     complete: bool  # False: the ramp stopped at a failed load step (the steps before it are here)
-    warnings: list[str]
+    warnings: list[str]  # fidelity, the steps that did not converge, the PETSc options left unused
     steps: list[StepResult]
     totals: RunTotals
+    failure: Failure | None = None  # set when complete is False
+    options_left: list[str] = field(default_factory=list)  # PETSc options that PETSc never used
+
+    @property
+    def unconverged(self) -> list[int]:
+        """The 0-based indices of the accepted steps that did not meet the convergence test."""
+        return [i for i, s in enumerate(self.steps) if not s.converged]
+
+    @property
+    def converged(self) -> bool:
+        """Every load step solved and every one met the convergence test."""
+        return self.complete and not self.unconverged
 
     def curve(self, name: str) -> np.ndarray:
         """One quantity along the ramp, e.g. curve("A_c")."""
         return np.array([getattr(s, name) for s in self.steps], dtype=float)
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        return {**asdict(self), "converged": self.converged, "unconverged_steps": [i + 1 for i in self.unconverged]}
+
+
+# The unit of every quantity of a run's JSON and CSV (SI; '1' for a number, '' for text).
+UNITS = {"Pe": "Pa", "Ps": "Pa", "P_ext": "Pa", "Q": "m^3/s", "P_c0": "Pa", "P_c16": "Pa", "A_c": "m^2",
+         "A_c_slices": "m^2", "h_c": "m", "x_c": "m", "z": "m", "h_c_area": "m", "z_area": "m",
+         "flow.x": "m", "flow.p": "Pa", "flow.h": "m", "flow.q": "m^2/s", "flow.tau_lower": "Pa",
+         "flow.tau_upper": "Pa", "flow.separation_x": "m", "flow.reattachment_x": "m", "iterations": "1",
+         "fluid_marches": "1", "G_calls": "1", "residual": "m", "residual_history": "m", "load_cuts": "1",
+         "totals.wall_time_s": "s", "failure.residual_history": "m", "failure.Pe": "Pa"}
 
 
 def step_result(problem: CoupledProblem, slices: Slices, record: StepRecord, x_c16: float) -> StepResult:

@@ -8,25 +8,29 @@ from .build import Models, build
 from .errors import SolverError
 from .loading import LoadStep
 from .progress import silent
-from .results import RunResult, RunTotals, step_results
+from .results import Failure, RunResult, RunTotals, step_results
 from .scene import Scene, fidelity_warnings
 from .coupling.ramp import solve_ramp
+from .coupling.registry import make_solver
 
 
 def solve(models: Models, steps: list[LoadStep] | None = None, coupling=None, progress=silent,
           label: str | None = None) -> RunResult:
     """Solve the load steps (default: the scene's ramp) on the built models with the coupling
     settings (default: the scene's [coupling]). A ramp that stops at a failed load step raises
-    SolverError whose ``partial`` is the RunResult of the steps solved before it (complete=False)."""
+    SolverError whose ``partial`` is the RunResult of the steps solved before it (complete=False,
+    with its ``failure``). The result's warnings name every accepted step that did not meet the
+    convergence test and the PETSc options that PETSc never used."""
     scene, problem = models.scene, models.problem
     steps = scene.load_steps() if steps is None else steps
     coupling = scene.coupling if coupling is None else coupling
     method = label or (coupling.method if problem.size else "rigid")
+    solver = make_solver(coupling) if problem.size else None
     t0 = time.perf_counter()
     counts0 = (problem.counters.fluid_marches, problem.counters.G_calls, problem.wall.structure_solves,
                problem.counters.monolithic_fallbacks, problem.counters.predictor_fallbacks)
 
-    def result(records, complete: bool) -> RunResult:
+    def result(records, complete: bool, failure: Failure | None = None) -> RunResult:
         res = step_results(problem, models.slices, records, scene.geometry.x_c16)
         c = problem.counters
         totals = RunTotals(method=method, fluid_marches=c.fluid_marches - counts0[0], G_calls=c.G_calls - counts0[1],
@@ -34,15 +38,40 @@ def solve(models: Models, steps: list[LoadStep] | None = None, coupling=None, pr
                            monolithic_fallbacks=c.monolithic_fallbacks - counts0[3],
                            predictor_fallbacks=c.predictor_fallbacks - counts0[4],
                            iterations=sum(s.iterations for s in res), wall_time_s=time.perf_counter() - t0)
+        left = (solver.options_left(coupling.petsc_options) if solver is not None
+                else sorted(coupling.petsc_options))
+        warnings = fidelity_warnings(scene) + convergence_warnings(res, coupling) + options_warnings(
+            left, coupling.method if solver is not None else None)
         return RunResult(scene=scene.name, method=method, flow_model=models.flow.name, complete=complete,
-                         warnings=fidelity_warnings(scene), steps=res, totals=totals)
+                         warnings=warnings, steps=res, totals=totals, failure=failure, options_left=left)
 
     try:
-        records = solve_ramp(problem, steps, coupling, progress)
+        records = solve_ramp(problem, steps, coupling, progress, solver=solver)
     except SolverError as exc:
-        exc.partial = result(exc.partial or [], complete=False)
+        done = exc.partial or []
+        failed = len(done)
+        exc.partial = result(done, False, Failure(message=str(exc), reason=exc.reason,
+                                                  residual_history=list(exc.history), load_step=failed + 1,
+                                                  Pe=steps[failed].Pe if failed < len(steps) else float("nan")))
         raise
     return result(records, complete=True)
+
+
+def convergence_warnings(steps, coupling) -> list[str]:
+    """One warning per accepted load step that did not meet the convergence test (the paper's
+    scheme accepts a step after its ``it`` iterations, as the paper does)."""
+    return [f"load step {i + 1} (Pe = {s.Pe:g} Pa) did not converge: {s.reason}; max|R| = {s.residual:.3g} m at "
+            f"the accepted state (cv = {coupling.cv:g} m)" for i, s in enumerate(steps) if not s.converged]
+
+
+def options_warnings(left: list[str], method: str | None) -> list[str]:
+    """The warning of PETSc options that PETSc never used (PETSc's -options_left)."""
+    if not left:
+        return []
+    names = ", ".join(f"-{k}" for k in left)
+    if method is None:
+        return [f"PETSc options never used: {names} (the wall is rigid: no coupling iterations)"]
+    return [f"PETSc options never used: {names} (method {method}; misspelt, or not an option of this method)"]
 
 
 def run_scene(scene: Scene, progress=silent) -> RunResult:

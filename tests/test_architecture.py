@@ -8,9 +8,9 @@ LAYERS = [  # lowest first: a module imports only from its own layer or those ab
     ("errors", "io", "progress", "params", "tables", "loading", "geometry", "metrics"),
     ("fluid", "wall"),
     ("coupling",),
-    ("scene", "build", "results", "run", "quantities"),
+    ("scene", "build", "results", "run", "quantities", "preflight", "provenance"),
     ("studies", "dynamics"),
-    ("plots", "reports", "outputs"),
+    ("plots", "reports", "outputs", "fields"),
     ("commands", "__main__", "__init__"),
 ]
 

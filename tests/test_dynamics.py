@@ -213,7 +213,7 @@ def test_cli_subcommands_stability_and_dynamic(tmp_path, capsys):
     import csv
 
     rows = list(csv.DictReader(open(tmp_path / "replica_dynamic.csv")))
-    assert len(rows) == 3 and float(rows[-1]["Pe"]) == pytest.approx(100.0)
+    assert len(rows) == 3 and float(rows[-1]["Pe [Pa]"]) == pytest.approx(100.0)
 
 
 @pytest.mark.slow

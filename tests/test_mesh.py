@@ -113,3 +113,45 @@ def test_read_rejects_inverted_file(tmp_path):
     meshio.write(tmp_path / "inv.vtu", meshio.Mesh(good.points, [("hexahedron", cells)]))
     with pytest.raises(InputError, match="element 5 is inverted"):
         read_mesh(tmp_path / "inv.vtu")
+
+
+# VTK's local faces of a hexahedron (the order of the face:<name> flags of earlier versions' files)
+VTK_FACES = np.array([[0, 3, 7, 4], [1, 2, 6, 5], [0, 1, 5, 4], [3, 2, 6, 7], [0, 1, 2, 3], [4, 5, 6, 7]])
+
+
+def _vtk_cells_and_faces(mesh, tmp_path):
+    """The mesh's hexahedra in VTK node order (as meshio reads its VTU) and each cell's VTK faces."""
+    write_mesh(tmp_path / "plain.vtu", mesh.with_boundaries({}))
+    cells = meshio.read(tmp_path / "plain.vtu").cells_dict["hexahedron"]
+    return cells, np.sort(cells[:, VTK_FACES], axis=-1)  # (nc, 6, 4)
+
+
+@pytest.mark.parametrize("fmt", ["face_flags_vtu", "gmsh22_physical_quads"])
+def test_legacy_and_gmsh_boundaries_are_read(tmp_path, fmt):
+    """Mesh files whose boundaries scikit-fem's loader does not see: the face:<name> cell data of
+    earlier versions and Gmsh's physical groups of boundary quads give the generated tags exactly."""
+    mesh = shell_mesh(paper_mesh_spec(n_circ=4, n_axial=3))
+    cells, faces = _vtk_cells_and_faces(mesh, tmp_path)
+    facet_nodes = {name: {tuple(f) for f in np.sort(mesh.facets[:, mesh.boundaries[name]], axis=0).T}
+                   for name in mesh.boundaries}
+    if fmt == "face_flags_vtu":
+        data = {f"face:{name}": [np.array([[tuple(f) in nodes for f in cf] for cf in faces], dtype=np.int32)]
+                for name, nodes in facet_nodes.items()}
+        path = tmp_path / "legacy.vtu"
+        meshio.write(path, meshio.Mesh(mesh.p.T, [("hexahedron", cells)], cell_data=data))
+    else:
+        quads, tags, field = [], [], {}
+        for n, (name, nodes) in enumerate(sorted(facet_nodes.items()), start=1):
+            quads += [list(q) for q in sorted(nodes)]
+            tags += [n] * len(nodes)
+            field[name] = np.array([n, 2])
+        path = tmp_path / "gmsh.msh"
+        volume = len(field) + 1
+        meshio.write(path, meshio.Mesh(mesh.p.T, [("hexahedron", cells), ("quad", np.array(quads))],
+                                       cell_data={"gmsh:physical": [np.full(len(cells), volume), np.array(tags)],
+                                                  "gmsh:geometrical": [np.full(len(cells), volume), np.array(tags)]},
+                                       field_data={**field, "wall": np.array([volume, 3])}),
+                     file_format="gmsh22", binary=False)
+    read = read_mesh(path)
+    for name in mesh.boundaries:
+        assert np.array_equal(np.sort(read.boundaries[name]), np.sort(mesh.boundaries[name])), name

@@ -97,12 +97,12 @@ def test_unknown_section_and_bad_toml(tmp_path):
 def test_profile_scene_from_table_and_csv(tmp_path):
     scene_file = tmp_path / "channel.toml"
     scene_file.write_text(
-        '[geometry]\nkind = "profile"\nx_in = -0.01\nx_out = 0.01\nprofile_x = [-0.01, 0.0, 0.01]\n'
+        '[geometry]\nkind = "profile"\nx_in = -0.01\nx_out = 0.01\nx_c16 = 0.01\nprofile_x = [-0.01, 0.0, 0.01]\n'
         'profile_h = [0.004, 0.002, 0.004]\n[wall]\nmodel = "rigid"\n')
     scene = load_scene(scene_file)
     assert scene.geometry.kind == "profile"
     (tmp_path / "gap.csv").write_text("# a comment\nx,h\n-0.01,0.004\n0.0,0.002\n0.01,0.004\n")
-    scene_file.write_text('[geometry]\nkind = "profile"\nx_in = -0.01\nx_out = 0.01\nprofile_csv = "gap.csv"\n'
+    scene_file.write_text('[geometry]\nkind = "profile"\nx_in = -0.01\nx_out = 0.01\nx_c16 = 0.01\nprofile_csv = "gap.csv"\n'
                           '[wall]\nmodel = "rigid"\n')
     assert load_scene(scene_file).geometry.profile_csv == "gap.csv"
 

@@ -41,7 +41,10 @@ def test_sweep_writes_table_plot_and_resumes(tmp_path, monkeypatch):
     monkeypatch.setattr(tradeoff, "solve_variant", counting)
     with pytest.raises(KeyboardInterrupt):
         make_sweep(tmp_path).run()
-    data = json.loads((tmp_path / "t.json").read_text())
+    from test_trust import validate
+
+    data = validate(tmp_path / "t.json")  # the one schema, with the sweep's provenance
+    assert data["provenance"]["overrides"] == list(COARSE)
     assert [r["label"] for r in data["records"]] == ["reference", "as given"]  # streamed as computed
     assert (tmp_path / "t.md").is_file() and (tmp_path / "t.csv").is_file()
 

@@ -51,6 +51,12 @@ def test_table_has_every_column_and_row(quick):
         assert (out / name).stat().st_size > 0
     doc = (out / "validation.md").read_text()
     assert "not published" in doc and "Performance" in doc and "20 min" in doc and "curves.png" in doc
+    # the JSON and the manifest of the set follow the one schema of the package's result files
+    from test_trust import validate
+
+    assert validate(out / "validation.json")["provenance"]["overrides"] == COARSE
+    assert {f["name"] for f in validate(out / "validation.manifest.json")["files"]} == {
+        "table1.md", "table1.csv", "crosschecks.md", "crosschecks.csv", "curves.png", "closure.png", "validation.json"}
 
 
 def test_closure_physics(quick):

@@ -36,8 +36,7 @@ def load(args, petsc_args=(), overrides=None):
         changes["output"] = {"directory": args.output_dir}
     if changes:
         scene = with_values(scene, **changes)
-    for message in fidelity_warnings(scene):
-        print(f"warning: {message}", file=sys.stderr)
+    warn(fidelity_warnings(scene))
     return scene
 
 
@@ -64,4 +63,14 @@ def wrote(paths) -> None:
 
 
 def output_dir(args, scene) -> Path:
-    return Path(args.output_dir or scene.output.directory)
+    return Path(getattr(args, "output_dir", None) or scene.output.directory)
+
+
+def output_target(args, scene) -> tuple[Path, str]:
+    """The output directory and the setting that named it (for the message if it is not writable)."""
+    return output_dir(args, scene), "--output-dir" if getattr(args, "output_dir", None) else "output.directory"
+
+
+def warn(messages) -> None:
+    for message in messages:
+        print(f"warning: {message}", file=sys.stderr)

@@ -1,29 +1,44 @@
 """``monolithic-fsi compare``: coupling methods (and slice counts) side by side on one scene."""
 from __future__ import annotations
 
-from .common import add_scene_arguments, load, output_dir, progress_of, wrote
+from .common import add_scene_arguments, load, output_target, progress_of, wrote
+
+
+def _slice_counts(text: str) -> list[int]:
+    from ..errors import InputError
+
+    try:
+        counts = sorted(int(n) for n in text.split(",") if n.strip()) if text else []
+    except ValueError:
+        raise InputError(f"--slices {text!r}: expected comma-separated whole numbers, e.g. 5,10") from None
+    for n in counts:
+        if not 1 <= n <= 200:
+            raise InputError(f"--slices: {n} slices, allowed range [1, 200]")
+    return counts
 
 
 def cmd_compare(args, petsc_args) -> int:
-    from ..coupling.registry import method_spec
     from ..errors import InputError
-    from ..studies.compare import compare_methods, compare_slices, methods_table, slices_table
+    from ..io import FileSet
+    from ..outputs import manifest
+    from ..preflight import prepare
+    from ..scene import with_values
+    from ..studies.compare import compare_methods, compare_slices, method_settings, methods_table, slices_table
 
     scene = load(args, petsc_args)
     progress = progress_of(args)
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
-    for m in methods + [args.ref_method]:
-        method_spec(m)
-    try:
-        counts = sorted(int(n) for n in args.slices.split(",") if n.strip()) if args.slices else []
-    except ValueError:
-        raise InputError(f"--slices {args.slices!r}: expected comma-separated whole numbers, e.g. 5,10") from None
-    for n in counts:
-        if not 1 <= n <= 200:
-            raise InputError(f"--slices: {n} slices, allowed range [1, 200]")
+    counts = _slice_counts(args.slices)
     if not args.ref_factor > 0:
         raise InputError(f"--ref-factor {args.ref_factor:g}: must be > 0")
-    out = output_dir(args, scene)
+    if not methods and not counts:
+        raise InputError("--methods '' and --slices '': nothing to compare; give methods, slice counts or both")
+    for n in counts:
+        with_values(scene, geometry={"slices": n})  # each slice count makes a valid scene
+    out, named_by = output_target(args, scene)
+    prepare(scene, directories=[(out, named_by)], models=False,
+            couplings=[method_settings(scene, m) for m in methods + ([args.ref_method] if methods else [])])
+    tables = []
     if methods:
         ref, runs = compare_methods(scene, methods, ref_method=args.ref_method, ref_factor=args.ref_factor,
                                     progress=progress)
@@ -31,12 +46,17 @@ def cmd_compare(args, petsc_args) -> int:
         print(f"# {scene.name}: coupling methods, cv = {scene.coupling.cv:g} m; differences against "
               f"{ref.label} ({ref.wall_time_s:.2f} s)\n")
         print(table.markdown())
-        wrote(table.write(out, f"{scene.name}_compare"))
+        tables.append((table, f"{scene.name}_compare"))
     if counts:
         table = slices_table(compare_slices(scene, counts, progress=progress))
         print(f"# {scene.name}: slice counts ({scene.coupling.method})\n")
         print(table.markdown())
-        wrote(table.write(out, f"{scene.name}_slices"))
+        tables.append((table, f"{scene.name}_slices"))
+    with FileSet(out, f"{scene.name}_compare", manifest(scene, complete=True, methods=methods,
+                                                        slice_counts=counts)) as fs:
+        for table, name in tables:
+            table.write(fs.staging, name)
+    wrote(fs.committed)
     return 0
 
 

@@ -4,14 +4,30 @@ from __future__ import annotations
 
 import numpy as np
 
-from .common import add_scene_arguments, load, output_dir, progress_of, wrote
+from .common import add_scene_arguments, load, output_target, progress_of, warn, wrote
+
+
+def _prepare(args, petsc_args):
+    """The scene, checked as ``run`` checks it (the dynamics builds its own models)."""
+    from ..errors import InputError
+    from ..preflight import prepare
+
+    scene = load(args, petsc_args)
+    if scene.wall.model != "elastic":
+        raise InputError(f"wall.model = {scene.wall.model!r}: the dynamics needs an elastic wall; allowed: 'elastic'")
+    out, named_by = output_target(args, scene)
+    prepare(scene, directories=[(out, named_by)], couplings=[], models=False)
+    if scene.coupling.petsc_options:
+        warn([f"PETSc options never used: {', '.join('-' + k for k in scene.coupling.petsc_options)} (the "
+              "dynamics solves its equilibria by its own Newton method and integrates with SUNDIALS IDA)"])
+    return scene, out
 
 
 def cmd_stability(args, petsc_args) -> int:
     from ..dynamics.run import run_stability
     from ..outputs import write_stability
 
-    scene = load(args, petsc_args)
+    scene, out = _prepare(args, petsc_args)
     res = run_stability(scene, progress_of(args))
     print(f"# {scene.name}: linear stability of the equilibria ({res.flow_model}, {res.dynamics['modes']} modes, "
           f"zeta = {res.dynamics['zeta']:g}, added mass {res.model['added_mass_per_area']:.3g} kg/m^2)")
@@ -24,29 +40,35 @@ def cmd_stability(args, petsc_args) -> int:
               f"{on.bracket[0]:g} and {on.bracket[1]:g} Pa")
     else:
         print(f"onset: none up to Pe = {res.curve[-1].Pe:g} Pa (every equilibrium is stable)")
-    wrote(write_stability(res, scene, output_dir(args, scene)))
+    wrote(write_stability(res, scene, out))
     return 0
 
 
 def cmd_dynamic(args, petsc_args) -> int:
     from ..dynamics.run import run_dynamic
     from ..dynamics.stability import stability_curve
+    from ..errors import GapClosedError, SolverError
     from ..outputs import write_dynamic
 
-    scene = load(args, petsc_args)
+    scene, out = _prepare(args, petsc_args)
     res = run_dynamic(scene, progress_of(args))
     qs = None
     if scene.output.png and args.with_stability:
         qs = stability_curve(res.reduced, np.linspace(0, scene.loading.Pe_max, scene.dynamics.stability_points))
-    wrote(write_dynamic(res, scene, output_dir(args, scene), qs))
+    wrote(write_dynamic(res, scene, out, qs))
     s = res.ida
     last = res.samples[-1]
-    print(f"{scene.name}: dynamic run to t = {last.t:g} s, {s['steps']} IDA steps, {s['residual_evaluations']} "
-          f"residual and {s['jacobian_evaluations']} Jacobian evaluations, {s['flow_solves']} flow solves, "
-          f"{res.wall_time_s:.1f} s")
-    print(f"last sample: Pe = {last.Pe:g} Pa, A_c = {last.A_c * 1e6:.4f} mm^2, Q = {last.Q:.4e} m^3/s")
-    if s.get("stopped"):
-        print(f"stopped before t_end = {scene.dynamics.t_end:g} s: {s['stopped']}")
+    print(f"{scene.name}: dynamic run to t = {last.t:g} s of {scene.dynamics.t_end:g} s, {s['steps']} IDA steps, "
+          f"{s['residual_evaluations']} residual and {s['jacobian_evaluations']} Jacobian evaluations, "
+          f"{s['flow_solves']} flow solves, {res.wall_time_s:.1f} s")
+    print(f"last sample: t = {last.t:g} s, Pe = {last.Pe:g} Pa, A_c = {last.A_c * 1e6:.4f} mm^2, "
+          f"Q = {last.Q:.4e} m^3/s")
+    if res.stopped:
+        print(f"STOPPED at t = {last.t:g} s, before t_end = {scene.dynamics.t_end:g} s: {res.stopped} "
+              "(the last state is written)")
+        kind = GapClosedError if "gap closes" in res.stopped else SolverError
+        raise kind(f"dynamic run stopped at t = {last.t:g} s of {scene.dynamics.t_end:g} s: {res.stopped}",
+                   reason="gap closed" if kind is GapClosedError else res.stopped)
     return 0
 
 
@@ -54,7 +76,8 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("stability", help="linear stability of the equilibria along the Pe ramp; the onset Pe")
     add_scene_arguments(p)
     p.set_defaults(func=cmd_stability)
-    p = subparsers.add_parser("dynamic", help="integrate the wall in time (IDA) under the scene's Pe(t)")
+    p = subparsers.add_parser("dynamic", help="integrate the wall in time (IDA) under the scene's Pe(t); exit 3 if it "
+                                              "stops early (the gap closes), with its last state written")
     add_scene_arguments(p)
     p.add_argument("--with-stability", action="store_true",
                    help="also compute the modal quasi-static curve for the A_c(Pe) plot")

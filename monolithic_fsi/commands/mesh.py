@@ -11,6 +11,8 @@ from .common import add_scene_arguments, load
 def cmd_mesh(args, petsc_args) -> int:
     from ..errors import InputError
     from ..io import atomic_write_files, atomic_write_json
+    from ..preflight import check_outputs
+    from ..provenance import provenance
     from ..wall.mesh import MESH_SUFFIXES, write_mesh
     from ..wall.registry import mesh_spec, wall_mesh
 
@@ -18,6 +20,7 @@ def cmd_mesh(args, petsc_args) -> int:
     if out.suffix not in MESH_SUFFIXES:
         raise InputError(f"-o {out}: the mesh file must end in one of {', '.join(MESH_SUFFIXES)}")
     scene = load(args, petsc_args)
+    check_outputs(files=[(out, "-o"), (out.with_suffix(".json"), "-o (its .json beside it)")])
     mesh = wall_mesh(scene)
     atomic_write_files(out, lambda tmp: write_mesh(tmp, mesh))
     spec = mesh_spec(scene)
@@ -27,7 +30,7 @@ def cmd_mesh(args, petsc_args) -> int:
               "n_thick": spec.n_thick, "elements": int(mesh.t.shape[1]), "nodes": int(mesh.p.shape[1]),
               "boundaries": {k: int(len(v)) for k, v in mesh.boundaries.items()}}
     side = out.with_suffix(".json")
-    atomic_write_json(side, params)
+    atomic_write_json(side, {**params, "provenance": provenance(scene)})
     print(json.dumps(params))
     print(f"wrote {out} and {side}", file=sys.stderr)
     return 0

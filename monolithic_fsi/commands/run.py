@@ -2,39 +2,48 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 from ..errors import SolverError
-from .common import add_scene_arguments, load, progress_of, wrote
+from .common import add_scene_arguments, load, output_target, progress_of, warn, wrote
 
 
 def cmd_run(args, petsc_args) -> int:
-    from ..build import build
     from ..outputs import write_run
+    from ..preflight import prepare
     from ..run import solve
+    from ..scene import fidelity_warnings
 
     scene = load(args, petsc_args)
+    out, named_by = output_target(args, scene)
+    json_path = Path(args.json) if args.json else None
+    models = prepare(scene, directories=[(out, named_by)], files=[(json_path, "--json")] if json_path else [])
     progress = progress_of(args)
-    models = build(scene)
     progress(f"built: {scene.flow.model} flow on {models.x.size} stations x {models.slices.count} slices, "
              f"{scene.wall.model} wall with {models.wall.size} interface DOFs ({models.build_time_s:.2f} s)")
     try:
         result = solve(models, progress=progress)
-    except SolverError as exc:  # write what was solved before the failure, then report it
-        if exc.partial is not None and exc.partial.steps:
-            for path in write_run(exc.partial, models, json_path=args.json):
+    except SolverError as exc:  # write what was solved before the failure, with the reason, then report it
+        if exc.partial is not None:
+            for path in write_run(exc.partial, models, out, json_path):
                 print(f"wrote partial results {path}", file=sys.stderr)
         raise
-    wrote(write_run(result, models, json_path=args.json))
+    wrote(write_run(result, models, out, json_path))
+    warn(w for w in result.warnings if w not in fidelity_warnings(scene))  # (those were shown at the start)
     t = result.totals
-    print(f"{scene.name}: method {t.method}, {len(result.steps)} load steps, {t.fluid_marches} fluid marches, "
+    bad = result.unconverged
+    state = (f"{len(bad)} of {len(result.steps)} load steps NOT converged (steps "
+             f"{', '.join(str(i + 1) for i in bad)}: accepted at the iteration cap)" if bad
+             else f"all {len(result.steps)} load steps converged")
+    print(f"{scene.name}: method {t.method}, {state}, {t.fluid_marches} fluid marches, "
           f"{t.structure_solves} structure solves, {t.wall_time_s:.2f} s")
     last = result.steps[-1]
     print(f"last step: Pe = {last.Pe:g} Pa, Q = {last.Q:.4e} m^3/s, P_c0 = {last.P_c0:.2f} Pa, "
           f"A_c = {last.A_c * 1e6:.3f} mm^2")
-    unconverged = sum(not s.converged for s in result.steps)
-    if unconverged:
-        print(f"{unconverged} of {len(result.steps)} load steps not converged (accepted at the scheme's iteration "
-              "cap): see 'reason' in the JSON")
+    if bad and args.strict:
+        raise SolverError(f"--strict: load steps {', '.join(str(i + 1) for i in bad)} of {len(result.steps)} did not "
+                          f"meet the convergence criterion of {t.method} (cv = {scene.coupling.cv:g} m); the results "
+                          "were written", reason="not converged")
     return 0
 
 
@@ -42,4 +51,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("run", help="solve a scene over its load ramp and write the results")
     add_scene_arguments(p)
     p.add_argument("--json", help="path of the JSON results (default: OUTPUT_DIR/SCENE.json)")
+    p.add_argument("--strict", action="store_true",
+                   help="exit 3 if any load step did not meet the convergence test (the paper's scheme accepts a "
+                        "step at its iteration cap; the results are written either way)")
     p.set_defaults(func=cmd_run)

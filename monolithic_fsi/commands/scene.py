@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import sys
 
-from .common import add_scene_arguments, load
+from .common import add_scene_arguments, load, output_target
 
 
 def cmd_show(args, petsc_args) -> int:
@@ -14,10 +14,16 @@ def cmd_show(args, petsc_args) -> int:
 
 
 def cmd_check(args, petsc_args) -> int:
+    """The checks of ``run`` (preflight.prepare: the scene, the output directory, the PETSc options,
+    the models built from it, the mesh checked against the geometry), without the solve."""
+    from ..preflight import prepare
+
     scene = load(args, petsc_args)
-    print(f"scene '{scene.name}' is valid: {scene.geometry.kind} geometry, {scene.wall.model} wall, "
-          f"{scene.flow.model} flow, {scene.geometry.slices} slices, {scene.loading.steps} load steps "
-          f"to Pe = {scene.loading.Pe_max:g} Pa")
+    models = prepare(scene, directories=[output_target(args, scene)])
+    print(f"scene '{scene.name}' is valid: {scene.geometry.kind} geometry, {scene.wall.model} wall "
+          f"({models.wall.size} interface DOFs), {scene.flow.model} flow on {models.x.size} stations, "
+          f"{scene.geometry.slices} slices, {scene.loading.steps} load steps to Pe = {scene.loading.Pe_max:g} Pa, "
+          f"method {scene.coupling.method}; results to '{output_target(args, scene)[0]}'")
     return 0
 
 
@@ -35,8 +41,9 @@ def register(subparsers) -> None:
     add_scene_arguments(show, output_dir=False)
     show.add_argument("--bare", action="store_true", help="no comments")
     show.set_defaults(func=cmd_show)
-    check = sub.add_parser("check", help="validate a scene; exit 2 naming the first bad key")
-    add_scene_arguments(check, output_dir=False)
+    check = sub.add_parser("check", help="run every check of 'run' (scene, output directory, PETSc options, models "
+                                         "and mesh) without solving; exit 2 naming what is wrong")
+    add_scene_arguments(check)
     check.set_defaults(func=cmd_check)
     ref = sub.add_parser("reference", help="print the scene reference (every key) as Markdown")
     ref.set_defaults(func=cmd_reference)

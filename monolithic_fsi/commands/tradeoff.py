@@ -1,20 +1,27 @@
 """``monolithic-fsi tradeoff``: measure cost against error of the fidelity knobs of a scene."""
 from __future__ import annotations
 
+import json
 import sys
 
-from .common import add_scene_arguments, load, output_dir, progress_of
+from .common import add_scene_arguments, load, output_target, progress_of
 
 
 def cmd_tradeoff(args, petsc_args) -> int:
+    from ..coupling.snes import parse_options
     from ..errors import InputError
     from ..plots import tradeoff as figure
+    from ..preflight import prepare
     from ..studies.tradeoff import (DEFAULT_REFERENCE, Sweep, default_variants, quick_variants,
                                     report_markdown)
 
-    scene = load(args, petsc_args)  # validates SCENE and --set before any solve
+    # the PETSc options after -- reach every variant as overrides of coupling.petsc_options
+    overrides = list(args.overrides) + [f"coupling.petsc_options.{k}={json.dumps(v)}"
+                                        for k, v in parse_options(petsc_args).items()]
+    args.overrides = overrides
+    scene = load(args, [])  # validates SCENE and --set before any solve
     reference = DEFAULT_REFERENCE if args.reference is None else [s for s in args.reference.split(",") if s.strip()]
-    load(args, petsc_args, overrides=list(args.overrides) + reference)  # and the reference
+    load(args, [], overrides=list(args.overrides) + reference)  # and the reference
     variants = quick_variants() if args.quick else default_variants()
     if args.only:
         knobs = {k.strip() for k in args.only.split(",")}
@@ -25,10 +32,13 @@ def cmd_tradeoff(args, petsc_args) -> int:
         variants = [v for v in variants if v.knob in knobs]
     if args.max_cells is not None and not args.max_cells > 0:
         raise InputError(f"--max-cells {args.max_cells:g}: must be > 0")
-    out = output_dir(args, scene)
+    out, named_by = output_target(args, scene)
+    prepare(scene, directories=[(out, named_by)], models=False)
     sweep = Sweep(args.scene, list(args.overrides), reference, variants, out, args.name or f"{scene.name}_tradeoff",
                   isolated=not args.in_process, fresh=args.fresh, max_cells=args.max_cells,
                   progress=progress_of(args), preset=args.preset, figure=figure)
+    sweep.check_variants()  # every variant is valid before the first solve
+    sweep.check_resumable()  # never overwrites another scene's sweep
     summary = sweep.run()
     sys.stdout.write(report_markdown(summary, reference))
     for ext in ("json", "csv", "md", "png"):

@@ -44,6 +44,8 @@ def options_from_args(args):
 
 def cmd_validate(args, petsc_args) -> int:
     from ..outputs import write_validation
+    from ..preflight import prepare
+    from ..studies.compare import method_settings
     from ..reports import cross_summary_table, performance_text, table1_markdown
     from ..studies.validation import check_options, read_fitted, read_paper_table, read_paper_text, run_validation
 
@@ -55,6 +57,9 @@ def cmd_validate(args, petsc_args) -> int:
     check_options(scene, options)
     paper, text = read_paper_table(), read_paper_text()
     docs = Path(args.docs) if args.docs else (None if options.quick or args.no_docs else Path("docs") / "validation.md")
+    prepare(scene, directories=[(Path(args.output_dir), "--output-dir")],
+            files=[(docs, "--docs" if args.docs else "the report docs/validation.md")] if docs else [],
+            couplings=[scene.coupling, method_settings(scene, options.snes_method)], models=False)
     progress(f"validate: P_ext {', '.join(f'{p:g}' for p in options.p_exts)} Pa; Pe_max "
              f"{', '.join(f'{p:g}' for p in options.pe_maxs)} Pa; fine ramp {options.fine_step:g} Pa"
              + (f"; fitted: {', '.join(fitted_overrides)}" if fitted_overrides else "; nothing fitted"))

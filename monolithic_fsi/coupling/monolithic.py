@@ -49,7 +49,7 @@ from .iqnils import IQNILS, NestedIQNILS
 from .model_jacobian import make_preconditioner
 from .problem import CoupledProblem, LoadStep, StepOutcome
 from .registry import StepSolver, register
-from .snes import PetscSolver, merged_options, outcome_of
+from .snes import PetscSolver, check_petsc_options, merged_options, outcome_of
 
 
 @dataclass
@@ -131,6 +131,7 @@ class MonolithicSolver(StepSolver):
                            omega0=1.0 if settings.jacobian != "none" else 0.5)
                     if self.method == "iqnils" else None)
         self._snes: PetscSolver | None = None  # the inner SNES, made at the first step (its size)
+        self._used: set[str] = set()  # the PETSc options it used, noted when it closes
         self._nested_solver = None
         self._scale: float | None = None
         self._dp_prev: float = 0.0
@@ -138,9 +139,18 @@ class MonolithicSolver(StepSolver):
         self._pre = make_preconditioner(settings.jacobian)  # the model Jacobian
         self._prev = None  # (d, load step) of the last converged step, for the flux predictor
 
+    def check(self) -> None:
+        if self.method != "iqnils":
+            check_petsc_options(self.method, self.options)
+
+    def options_left(self, options: dict) -> list[str]:
+        # snes_type is ours: it chose the inner solver
+        return sorted(k for k in options if k != "snes_type" and k not in self._used)
+
     def close(self) -> None:
         if self._snes is not None:
             self._snes.close()
+            self._used |= self._snes.used_options
             self._snes = None
 
     def pressure_scale(self, problem: CoupledProblem) -> float:

@@ -42,11 +42,16 @@ class FlowOnly(StepSolver):
 
 
 def solve_ramp(problem: CoupledProblem, steps: list[LoadStep], coupling, progress=lambda msg: None,
-               d_start: np.ndarray | None = None) -> list[StepRecord]:
-    """Solve the load steps in order with the method of ``coupling`` (a CouplingSettings)."""
+               d_start: np.ndarray | None = None, solver: StepSolver | None = None) -> list[StepRecord]:
+    """Solve the load steps in order with the method of ``coupling`` (a CouplingSettings);
+    ``solver``: its step solver, already made (registry.check_coupling), to ask it afterwards
+    which PETSc options it left unused. The solver is closed at the end of the ramp."""
     method = solver_class(coupling.method)
     pred = predictor_named(method.default_predictor if coupling.predictor == "auto" else coupling.predictor)
-    solver = make_solver(coupling) if problem.size else FlowOnly(None)
+    if not problem.size:
+        solver = FlowOnly(None)
+    elif solver is None:
+        solver = make_solver(coupling)
     accept_unconverged = method.accepts_unconverged
     d_start = problem.rest(steps[0].P_ext) if d_start is None else d_start
     history: list[tuple[float, np.ndarray]] = [(0.0, d_start)]  # (Pe, accepted d); starts at rest

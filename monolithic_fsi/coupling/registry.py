@@ -40,6 +40,15 @@ class StepSolver(ABC):
     def __init__(self, settings):
         self.settings = settings
 
+    def check(self) -> None:
+        """Check, before any solve, what only the solver's backend can judge (PETSc checks the
+        PETSc options of the PETSc-based methods): InputError naming what it rejects."""
+
+    def options_left(self, options: dict) -> list[str]:
+        """The names of the PETSc ``options`` the solver never used (PETSc's ``-options_left``),
+        asked after the ramp; a method that does not use PETSc uses none of them."""
+        return sorted(options)
+
     def start(self, problem) -> None:
         """Called once per ramp, before its first step."""
 
@@ -119,6 +128,14 @@ def make_solver(coupling) -> StepSolver:
     if coupling.inner != "iqnils" and "inner" not in taken:
         raise InputError(f"coupling.inner = {coupling.inner!r}: only the monolithic method takes an inner solver")
     return cls(settings_for(cls, coupling), **_SOLVERS[coupling.method].options)
+
+
+def check_coupling(coupling) -> StepSolver:
+    """Build the step solver of the [coupling] settings and let it check them (``check``) before
+    any solve; returns the solver, ready for a ramp."""
+    solver = make_solver(coupling)
+    solver.check()
+    return solver
 
 
 def method_spec(spec: str) -> dict[str, str]:

@@ -63,7 +63,7 @@ class Segregated(StepSolver):
         if converged:
             reason = f"{test.describe()} after {k} iterations"
         else:
-            reason = f"iteration cap it = {s.iterations} reached (max |delta d| = {changes[-1]:.3e} m)"
+            reason = f"iteration cap it = {s.iterations} reached (max |delta d| = {s.relaxation * changes[-1]:.3e} m)"
         return StepOutcome(d=d, flow=flow, converged=converged, reason=reason, iterations=k,
                            residual=residual, history=changes + [residual])
 

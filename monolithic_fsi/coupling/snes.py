@@ -116,6 +116,7 @@ class PetscSolver:
 
     def __post_init__(self):
         PETSc = petsc()
+        self.used_options: set[str] = set()
         self._db = PETSc.Options(PREFIX)
         for k, v in self.options.items():
             self._db.setValue(k, v)
@@ -127,16 +128,16 @@ class PetscSolver:
         self._F = self._X.duplicate()
         snes = self.snes = PETSc.SNES().create(comm=PETSc.COMM_SELF)
         snes.setOptionsPrefix(PREFIX)
-        snes.setType(self.method)
         snes.setFunction(self._function, self._F)
         snes.setTolerances(rtol=0.0, atol=self.atol, stol=0.0, max_it=self.max_it)
-        if self.method in NEWTON_TYPES:
-            snes.setUseMF(True)
         try:
+            snes.setType(self.method)
+            if self.method in NEWTON_TYPES:
+                snes.setUseMF(True)
             snes.setFromOptions()
         except PETSc.Error as exc:
             self.close()
-            raise InputError(f"PETSc options {self.options}: PETSc rejected them ({exc})") from None
+            raise InputError(rejection_message(self.method, self.options, exc)) from None
         # a type set from the options brings its own default iteration cap: ours unless the user set one
         user = set(self.options)
         rtol, atol, _, max_it = snes.getTolerances()
@@ -192,8 +193,8 @@ class PetscSolver:
             # locked for reading): the next load step gets new ones
             self._destroy_objects()
             self._create()
-            if isinstance(exc.__cause__, Exception) and not isinstance(exc.__cause__, PETSc.Error):
-                raise exc.__cause__ from None
+            if isinstance(exc.__cause__, BaseException) and not isinstance(exc.__cause__, PETSc.Error):
+                raise exc.__cause__ from None  # ours, Ctrl-C (KeyboardInterrupt) included
             raise SolverError(f"PETSc error in SNES {self.method}: {exc}", reason="PETSc error",
                               history=self._history) from exc
         code, iterations = int(self.snes.getConvergedReason()), int(self.snes.getIterationNumber())
@@ -211,10 +212,72 @@ class PetscSolver:
                 setattr(self, obj, None)
 
     def close(self) -> None:
-        """Destroy the SNES and take its options out of PETSc's database."""
+        """Destroy the SNES and take its options out of PETSc's database, noting first which of
+        them PETSc used (``used_options``, what ``-options_left`` reports the other way round)."""
+        if self._db is None:
+            return
+        self.used_options = {k for k in self.options if self._db.used(k)}
         self._destroy_objects()
         for k in self.options:
             self._db.delValue(k)
+        self._db = None
+
+
+def _petsc_messages(exc) -> str:
+    """PETSc's own words in an error (its lines without the call trace)."""
+    lines = [ln.removeprefix("[0]").strip() for ln in str(exc).splitlines()[1:]]
+    words = [ln for ln in lines if ln and "() at " not in ln and not ln.startswith("Unknown type. Check")]
+    return "; ".join(words) or str(exc).splitlines()[0]
+
+
+def rejection_message(method: str, options: dict[str, str], exc) -> str:
+    """The message of options that PETSc rejected, naming the option at fault: the SNES type alone
+    (the monolithic method takes it from -snes_type or coupling.inner), then each option alone on
+    a throwaway SNES of that type."""
+    culprits = []
+    try:
+        check_petsc_options(method, {}, explain=False)
+    except InputError:
+        culprits.append(f"-snes_type {method}")
+    else:
+        for k, v in options.items():
+            try:
+                check_petsc_options(method, {k: v}, explain=False)
+            except InputError:
+                culprits.append(f"-{k} {v}".rstrip())
+    if not culprits:  # only together (or PETSc's own state): name them all
+        culprits = [f"-{k} {v}".rstrip() for k, v in options.items()]
+    return (f"PETSc option{'s' if len(culprits) != 1 else ''} {', '.join(culprits)} (SNES type {method}, prefix "
+            f"-{PREFIX}): rejected by PETSc: {_petsc_messages(exc)}")
+
+
+def check_petsc_options(method: str, options: dict[str, str], explain: bool = True) -> None:
+    """Let PETSc parse and check the options of a SNES of type ``method`` (setFromOptions on a
+    throwaway one-unknown SNES), before any solve: InputError naming the option PETSc rejects."""
+    PETSc = petsc()
+    db = PETSc.Options(PREFIX)
+    for k, v in options.items():
+        db.setValue(k, v)
+    snes = PETSc.SNES().create(comm=PETSc.COMM_SELF)
+    F = PETSc.Vec().createSeq(1, comm=PETSc.COMM_SELF)
+    try:
+        snes.setOptionsPrefix(PREFIX)
+        snes.setType(method)
+        snes.setFunction(lambda snes, X, F: F.set(0.0), F)  # as a solver has it (the Newton types need one)
+        if method in NEWTON_TYPES:
+            snes.setUseMF(True)
+        snes.setFromOptions()
+    except PETSc.Error as exc:
+        error = exc
+    else:
+        error = None
+    finally:
+        snes.destroy()
+        F.destroy()
+        for k in options:
+            db.delValue(k)
+    if error is not None:
+        raise InputError(rejection_message(method, options, error) if explain else str(error))
 
 
 def _with_norm(result: tuple) -> tuple:
@@ -257,6 +320,13 @@ class SNESFixedPoint(StepSolver):
         self.options = merged_options(snes_type, settings.petsc_options)
         self.pre = make_preconditioner(settings.jacobian)
         self._solver: PetscSolver | None = None
+        self._used: set[str] = set()  # the options PETSc used, noted when the solver closes
+
+    def check(self) -> None:
+        check_petsc_options(self.snes_type, self.options)
+
+    def options_left(self, options: dict) -> list[str]:
+        return sorted(k for k in options if k not in self._used)
 
     def start(self, problem) -> None:
         self._solver = PetscSolver(self.snes_type, problem.size, self.options, self.settings.cv,
@@ -279,6 +349,7 @@ class SNESFixedPoint(StepSolver):
     def close(self) -> None:
         if self._solver is not None:
             self._solver.close()
+            self._used |= self._solver.used_options
             self._solver = None
 
 

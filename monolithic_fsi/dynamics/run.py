@@ -110,8 +110,14 @@ class DynamicResult:
     wall_time_s: float
     reduced: ReducedFSI = field(repr=False, compare=False)  # the model (for the wall fields)
 
+    @property
+    def stopped(self) -> str:
+        """Why the integration stopped before dynamics.t_end ('' if it reached it)."""
+        return self.ida.get("stopped", "")
+
     def to_dict(self) -> dict:
-        return {k: v for k, v in asdict(replace(self, reduced=None)).items() if k != "reduced"}
+        data = {k: v for k, v in asdict(replace(self, reduced=None)).items() if k != "reduced"}
+        return {**data, "complete": not self.stopped, "stopped": self.stopped}
 
 
 def run_dynamic(scene, progress=lambda m: None, dyn: Dynamics | None = None, red=None, info=None) -> DynamicResult:
@@ -157,6 +163,8 @@ def run_dynamic(scene, progress=lambda m: None, dyn: Dynamics | None = None, red
     t_last = float(res.t[-1])
     n_out = int(math.floor(t_last / dyn.sample_dt + 1e-9)) + 1
     t_out = np.minimum(np.arange(n_out) * dyn.sample_dt, t_last)
+    if res.stats.get("stopped") and t_last > t_out[-1]:  # a run that stopped early: its last state too
+        t_out = np.append(t_out, t_last)
     qs, vs = resample(res, t_out)
     samples = []
     for t, q, v in zip(t_out, qs, vs):

@@ -51,6 +51,72 @@ class FlowSolution:
         return np.array([np.interp(x0, self.x, p_k) for p_k in self.p])
 
 
+@dataclass
+class FlowField:
+    """The velocity and pressure field of one slice's channel on a structured (x, y) grid (SI).
+
+    Point (i, j) is (x[i], y[i, j]); rows j = 0 and j = ny - 1 lie on the plate (y = 0) and on
+    the wall (y = h(x)). ``p`` is the pressure of the stations (on the plate: the
+    FlowSolution's p); a model whose pressure varies across the gap also gives ``p_field``.
+    ``kind`` says what the field is: 'computed' (the model's own 2D solution), 'poiseuille' or
+    'plug' (the self-similar profile a quasi-1D model implies) or 'mean' (no profile: the two
+    rows y = 0 and y = h carry the mean velocity q/h).
+    """
+
+    x: np.ndarray  # (nx,) stations, m
+    y: np.ndarray  # (nx, ny) m
+    u: np.ndarray  # (nx, ny) m/s, along x
+    v: np.ndarray  # (nx, ny) m/s, along y
+    p: np.ndarray  # (nx,) Pa
+    q: float  # flux per unit width, m^2/s
+    tau_lower: np.ndarray  # (nx,) wall shear stress on the plate, Pa
+    tau_upper: np.ndarray  # (nx,) wall shear stress on the wall, Pa
+    kind: str = "computed"
+    p_field: np.ndarray | None = None  # (nx, ny) Pa, when p varies across the gap
+
+    def pressure(self) -> np.ndarray:
+        """The pressure at every grid point, (nx, ny), Pa."""
+        return self.p_field if self.p_field is not None else np.repeat(self.p[:, None], self.y.shape[1], axis=1)
+
+
+PROFILES = ("poiseuille", "plug", "mean")
+
+
+def self_similar_field(sol: "FlowSolution", h: np.ndarray, profile: str, ny: int = 41) -> FlowField:
+    """The field that a quasi-1D solution ``sol`` (one slice, gap h (nx,)) implies.
+
+    u = q / h f(eta), eta = y / h on ``ny`` uniform points, with f the profile: 'poiseuille'
+    (f = 6 eta (1 - eta), no slip: a viscous model's Poiseuille loss is this profile's),
+    'plug' (f = 1, slip on both walls: an inviscid model's), 'mean' (f = 1 on the two rows
+    eta = 0 and 1 only). f is scaled so that the discrete (trapezoid) flux h sum f d eta / q is 1
+    exactly. Continuity: the stream function is q F(eta), F' = f, so v = eta h'(x) u exactly
+    (h' by second-order differences of the stations); v = 0 on the plate and v = h' u on the wall
+    (zero where u is, the wall's slope where the plug slips along it).
+    """
+    if profile not in PROFILES:
+        raise InputError(f"flow field profile: must be one of {PROFILES}, got {profile!r}")
+    x = np.asarray(sol.x, dtype=float)
+    h = np.asarray(h, dtype=float).ravel()
+    q = float(np.ravel(sol.q)[0])
+    eta = np.linspace(0.0, 1.0, 2 if profile == "mean" else int(ny))
+    f = eta * (1.0 - eta) if profile == "poiseuille" else np.ones_like(eta)
+    f = f / np.trapezoid(f, eta)
+    u = q / h[:, None] * f[None, :]
+    dh = np.gradient(h, x, edge_order=2)
+    v = eta[None, :] * dh[:, None] * u
+    return FlowField(x=x, y=h[:, None] * eta[None, :], u=u, v=v, p=np.asarray(sol.p[0], dtype=float).copy(), q=q,
+                     tau_lower=np.asarray(sol.tau_lower[0], dtype=float).copy(),
+                     tau_upper=np.asarray(sol.tau_upper[0], dtype=float).copy(), kind=profile)
+
+
+def single_slice(x: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Validated stations and the gap of one slice as shape (1, nx) (for ``velocity_field``)."""
+    x, h = check_channel(x, h)
+    if h.shape[0] != 1:
+        raise InputError(f"velocity_field: the gap of one slice is needed, got {h.shape[0]} slices")
+    return x, h
+
+
 def stack_solutions(sols: list[FlowSolution], info: dict | None = None) -> FlowSolution:
     """One FlowSolution of several slices from single-slice solutions on the same stations."""
     return FlowSolution(x=sols[0].x, p=np.vstack([s.p for s in sols]), q=np.concatenate([s.q for s in sols]),
@@ -78,6 +144,10 @@ class FlowModel(ABC):
       model cannot solve raises SolverError with its reason.
     * ``reset_warm_start()`` forgets what earlier solves left for later ones, so that a run's cost
       does not depend on what was solved before it.
+    * ``velocity_field(x, h, q, p_in=0.0)`` (optional; for the field output after a run, so cost
+      is secondary): the :class:`FlowField` of one slice (h of shape (nx,)) at the imposed flux q
+      and inlet pressure p_in, the same solution as ``solve_flux``. The default is the 'mean'
+      field (no profile) of ``solve_flux``; models with a velocity profile override it.
     """
 
     name: str = "abstract"
@@ -85,6 +155,12 @@ class FlowModel(ABC):
 
     def reset_warm_start(self) -> None:
         """Forget the warm start of earlier solves (stateless models: nothing to forget)."""
+
+    def velocity_field(self, x: np.ndarray, h: np.ndarray, q: float, p_in: float = 0.0) -> FlowField:
+        """The field of one slice at the imposed flux (default: the mean velocity q/h on the plate
+        and wall rows, the pressure of ``solve_flux``; no profile is assumed)."""
+        x, h = single_slice(x, h)
+        return self_similar_field(self.solve_flux(x, h, float(q), p_in), h[0], "mean")
 
     @abstractmethod
     def stations(self, x_in: float, x_out: float) -> np.ndarray:

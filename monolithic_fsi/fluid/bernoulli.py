@@ -10,6 +10,14 @@ and downstream of it the flow leaves the wall as a free jet with no pressure rec
 p = p(x_s) up to the outlet. Imposing p_in and p_out gives a quadratic in q with a closed-form
 root: no marching at all (``marches`` stays 0). A negative pressure drop (flow towards the
 inlet) is solved on the mirrored channel.
+
+Velocity field (``velocity_field``, for the field output): the model has none, only the flux
+and the 1D pressure; the field written is the profile its momentum balance implies upstream of
+the jet: the plug u = q/h (slip on both walls) for the inviscid model, the Poiseuille profile
+for ``viscous=True`` (its loss, 12 mu q / h^3, and its wall shear, 6 mu q / h^2, are that
+profile's). Downstream of the separation point the model's jet is only a statement about the
+pressure (held at p(x_s)); the same profile through the local gap is written there, which
+carries the flux q but is not a jet.
 """
 from __future__ import annotations
 
@@ -18,7 +26,8 @@ import numpy as np
 from scipy.integrate import cumulative_trapezoid
 
 from ..errors import InputError
-from .base import FlowModel, FlowSolution, Fluid, check_channel, mirror_solution, stack_solutions
+from .base import (FlowField, FlowModel, FlowSolution, Fluid, check_channel, mirror_solution, self_similar_field,
+                   single_slice, stack_solutions)
 
 
 NARROWEST_RTOL = 1e-7  # gaps within this relative distance of the minimum count as the minimum
@@ -27,11 +36,19 @@ NARROWEST_RTOL = 1e-7  # gaps within this relative distance of the minimum count
 class Bernoulli(FlowModel):
     """Bernoulli flow, jet at the minimum gap; ``viscous=True`` adds the Poiseuille loss."""
 
+    field_ny = 41  # points across the gap of the implied velocity field (velocity_field)
+
     def __init__(self, fluid: Fluid = Fluid(), viscous: bool = False, nx: int = 400):
         self.fluid = fluid
         self.viscous = viscous
         self.nx = nx
         self.name = "bernoulli_poiseuille" if viscous else "bernoulli"
+
+    def velocity_field(self, x, h, q, p_in: float = 0.0) -> FlowField:
+        """The implied field of one slice (module doc): Poiseuille if viscous, else the plug."""
+        x, h = single_slice(x, h)
+        return self_similar_field(self.solve_flux(x, h, float(q), p_in), h[0],
+                                  "poiseuille" if self.viscous else "plug", self.field_ny)
 
     def stations(self, x_in: float, x_out: float) -> np.ndarray:
         return np.linspace(x_in, x_out, self.nx)

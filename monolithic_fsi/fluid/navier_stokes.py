@@ -35,8 +35,8 @@ from skfem import (MeshTri1, MeshTri2, ElementTriP1, ElementTriP2, ElementVector
 from skfem.helpers import grad, div, dot, ddot, mul
 
 from ..errors import InputError, SolverError
-from .base import (Fluid, FlowModel, FlowSolution, check_channel, mirror_solution, no_flow, sign_changes,
-                   stack_solutions)
+from .base import (FlowField, Fluid, FlowModel, FlowSolution, check_channel, mirror_solution, no_flow,
+                   sign_changes, single_slice, stack_solutions)
 
 __all__ = ["solve_navier_stokes", "NavierStokesModel"]
 
@@ -590,7 +590,7 @@ def solve_navier_stokes(x, h, q: float, fluid: Fluid = Fluid(), *, p_in: float =
         }
         if return_fields:
             info["fields"] = {"mesh_nondim": ch.mesh, "basis_u": ch.bu, "basis_p": ch.bp,
-                              "u": u * U, "p": (p - p0) * pscale + p_in, "L": L}
+                              "u": u * U, "p": (p - p0) * pscale + p_in, "L": L, "mesh_ref": ch.ref}
         infos.append(info)
     sol = FlowSolution(x=x, p=P, q=Q, tau_lower=TL, tau_upper=TU, separation_x=seps,
                        reattachment_x=reats, marches=ns,
@@ -634,6 +634,49 @@ class NavierStokesModel(FlowModel):
         if len(sols) == 1:
             return sols[0]
         return stack_solutions(sols, info={"slices": [s.info for s in sols]})
+
+    def velocity_field(self, x, h, q, p_in: float = 0.0) -> FlowField:
+        """The field of one slice at the imposed flux: the Taylor-Hood solution of ``solve_flux``
+        sampled on the stations x and the eta rows of its own mesh and the P2 rows between them,
+        y = eta h(x) (2 ny + 1 points across).
+
+        The P2 velocity and the P1 pressure are evaluated in the computational coordinates (x,
+        eta) of the mesh (the same DOFs on the unmapped mesh), i.e. at the isoparametric image of
+        (x, eta), within the quadratic interpolation of the wall between the mesh's nodes of the
+        point (x, eta h(x)) it is written at. The pressure varies across the gap (``p_field``);
+        ``p`` is the plate's, the FlowSolution's. A flux towards the inlet is solved on the
+        mirrored channel, like ``solve_flux``."""
+        from skfem import Basis, ElementTriP1, ElementTriP2
+
+        x, hs = single_slice(x, h)
+        q = float(q)
+        fwd = q >= 0
+        xs, hh = (x, hs[0]) if fwd else (-x[::-1], hs[0, ::-1])
+        sol = solve_navier_stokes(xs, hh, abs(q), self.fluid, p_in=p_in if fwd else 0.0,
+                                  **{**self.options, "return_fields": True})
+        F = sol.info["fields"]
+        ref, L = F["mesh_ref"], F["L"]
+        rows = np.unique(np.round(ref.p[1], 12))  # the mesh's rows and the P2 nodes between them
+        eta = np.sort(np.concatenate([rows, 0.5 * (rows[1:] + rows[:-1])]))
+        pts = np.stack([np.repeat(xs / L, eta.size), np.tile(eta, xs.size)])
+        # points on the mesh's outer boundary, nudged inside by round-off so that each is found
+        pts[0] = np.clip(pts[0], ref.p[0].min() * (1 - 1e-12) + 1e-15, ref.p[0].max())
+        shape = (xs.size, eta.size)
+        if q == 0:
+            u = v = np.zeros(shape)
+            pf = np.full(shape, float(p_in))
+        else:
+            Pu = Basis(ref, ElementTriP2()).probes(pts)
+            u = (Pu @ F["u"][0::2]).reshape(shape)
+            v = (Pu @ F["u"][1::2]).reshape(shape)
+            pf = (Basis(ref, ElementTriP1()).probes(pts) @ F["p"]).reshape(shape)
+        p, tl, tu = sol.p[0], sol.tau_lower[0], sol.tau_upper[0]
+        if not fwd:
+            shift = p_in - p[-1]
+            u, v, pf, p = -u[::-1], v[::-1], pf[::-1] + shift, p[::-1] + shift
+            tl, tu = -tl[::-1], -tu[::-1]
+        return FlowField(x=x, y=hs[0][:, None] * eta[None, :], u=u, v=v, p=p.copy(), q=q, tau_lower=tl.copy(),
+                         tau_upper=tu.copy(), kind="computed", p_field=pf)
 
     def solve_pressure_drop(self, x, h, p_in, p_out, q_guess=None) -> FlowSolution:
         x, hs = check_channel(x, h)

@@ -14,13 +14,18 @@ not reach (f = 0: inviscid). An imposed drop gives a quadratic in q with a close
 march. Its purpose: the flow sensitivity dp/dh of the model Jacobian (coupling/model_jacobian.py),
 where kappa is calibrated per slice on the real flow (``recovery_of``) so that the model has the
 real flow's pressure rise from the throat to the outlet.
+
+Its velocity field (``velocity_field``, for the field output) is the implied self-similar
+profile: Poiseuille when the loss factor f > 0 (the loss is that profile's), the plug u = q/h
+when f = 0 (inviscid).
 """
 from __future__ import annotations
 
 import numpy as np
 from scipy.integrate import cumulative_trapezoid
 
-from .base import FlowModel, FlowSolution, Fluid, check_channel, mirror_solution, no_flow, stack_solutions
+from .base import (FlowField, FlowModel, FlowSolution, Fluid, check_channel, mirror_solution, no_flow,
+                   self_similar_field, single_slice, stack_solutions)
 
 
 def _loss_integral(x: np.ndarray, h: np.ndarray) -> np.ndarray:
@@ -104,8 +109,16 @@ class RecoveryFlow(FlowModel):
 
     name = "recovery"
 
+    field_ny = 41  # points across the gap of the implied velocity field (velocity_field)
+
     def __init__(self, fluid: Fluid = Fluid(), kappa: float = 0.3, friction: float = 0.0, nx: int = 400):
         self.fluid, self.kappa, self.friction, self.nx = fluid, float(kappa), float(friction), int(nx)
+
+    def velocity_field(self, x, h, q, p_in: float = 0.0) -> FlowField:
+        """The implied field of one slice (module doc): Poiseuille if friction > 0, else the plug."""
+        x, h = single_slice(x, h)
+        return self_similar_field(self.solve_flux(x, h, float(q), p_in), h[0],
+                                  "poiseuille" if self.friction > 0 else "plug", self.field_ny)
 
     def stations(self, x_in: float, x_out: float) -> np.ndarray:
         return np.linspace(x_in, x_out, self.nx)

@@ -25,7 +25,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ..errors import InputError, SolverError
-from .base import FlowModel, FlowSolution, Fluid, check_channel, sign_changes
+from .base import FlowField, FlowModel, FlowSolution, Fluid, check_channel, sign_changes, single_slice
 from .grids import eta_grid, x_grid
 from . import rnsp_kernel as K
 
@@ -518,6 +518,41 @@ class RNSP(FlowModel):
 
     def reset_warm_start(self) -> None:
         self._warm.clear()
+
+    def velocity_field(self, x, h, q, p_in: float = 0.0) -> FlowField:
+        """The field of one slice at the imposed flux: ``solve_flux`` with the field returned
+        (``return_field``), the same march (or fallback) and so the same pressure and shear.
+
+        The grid is the solver's: y = eta h(x) on its eta points. u is the solver's. v from the
+        solver's own discrete continuity (rnsp_kernel): with the stream function psi_j = h sum_{m<j}
+        d_m (u_m + u_{m+1}) / 2 (the trapezoid flux below eta_j, so psi = q on the wall), the
+        mapped transverse velocity is W = -D_x psi, D_x the march's backward difference (BDF2 or
+        backward Euler, ``x_order``, along the flow; W = 0 at the first station as in the march),
+        which is the W of the solver's continuity equations exactly; then v = W + eta h'(x) u with
+        h' by second-order differences. v = 0 on both walls (W = 0 and u = 0 there). The solve
+        leaves the warm start as it was."""
+        x, h = single_slice(x, h)
+        q = float(q)
+        saved = self.return_field, dict(self._warm)
+        self.return_field = True
+        try:
+            sol = self.solve_flux(x, h, q, p_in)
+        finally:
+            self.return_field, self._warm = saved
+        u = np.asarray(sol.info["u"][0], dtype=float)  # (nx, ny)
+        eta = self.eta
+        fwd = q >= 0  # in the flow direction (the march's), mirrored back below
+        xs, hs, us = (x, h[0], u) if fwd else (-x[::-1], h[0, ::-1], -u[::-1])
+        psi = np.zeros_like(us)
+        psi[:, 1:] = hs[:, None] * np.cumsum(0.5 * (us[:, 1:] + us[:, :-1]) * np.diff(eta)[None, :], axis=1)
+        a = K.x_coefficients(np.ascontiguousarray(xs), self.x_order)
+        W = np.zeros_like(us)
+        W[1:] = -(a[1:, 0, None] * psi[1:] + a[1:, 1, None] * psi[:-1])
+        W[2:] -= a[2:, 2, None] * psi[:-2]
+        v = W + eta[None, :] * np.gradient(hs, xs, edge_order=2)[:, None] * us
+        v = v if fwd else v[::-1]
+        return FlowField(x=x, y=h[0][:, None] * eta[None, :], u=u, v=v, p=sol.p[0].copy(), q=q,
+                         tau_lower=sol.tau_lower[0].copy(), tau_upper=sol.tau_upper[0].copy(), kind="computed")
 
     def _store_warm(self, x, k, g):
         if self.warm_start:

@@ -38,6 +38,9 @@ def check_scene(scene: Scene) -> None:
                              "geometry); allowed with geometry.kind = 'profile': 'rigid'")
     elif g.profile_x or g.profile_h or g.profile_csv:
         raise InputError("geometry.profile_x/profile_h/profile_csv are only used with geometry.kind = 'profile'")
+    if not g.x_in <= g.x_c16 <= g.x_out:
+        raise InputError(f"geometry.x_c16 = {g.x_c16!r} m: the sensor p2 must lie in the fluid domain, allowed range "
+                         f"[{g.x_in:g}, {g.x_out:g}] m (geometry.x_in to geometry.x_out)")
     if w.thickness >= R:
         raise InputError(f"wall.thickness = {w.thickness!r} m: must be below the tube radius, allowed range "
                          f"(0, {R:g}) m")

@@ -184,11 +184,19 @@ def load_scene(path: str | Path | None = None, overrides: list[str] | None = Non
             path = builtin
         name = path.stem
     try:
-        data = tomllib.loads(Path(path).read_text())
+        data = tomllib.loads(Path(path).read_bytes().decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise InputError(f"scene file '{path}': not UTF-8 text (byte {exc.start}: {exc.reason}); a scene is a "
+                         "TOML file in UTF-8") from None
+    except OSError as exc:
+        raise InputError(f"scene file '{path}': cannot be read ({exc.strerror})") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"scene file '{path}': not valid TOML: {exc}") from None
     data = apply_overrides(apply_preset(data, preset), overrides or [])
-    return scene_from_dict(data, name=name, base_dir=str(Path(path).parent))
+    scene = scene_from_dict(data, name=name, base_dir=str(Path(path).parent))
+    source = f"builtin:{name}" if Path(path).resolve().parent == builtin_scene_path().resolve().parent \
+        else str(Path(path).resolve())
+    return replace(scene, source=source, preset=preset or "", overrides=tuple(overrides or ()))
 
 
 def with_values(scene: Scene, **sections: dict) -> Scene:

@@ -190,6 +190,11 @@ class Scene:
     dynamics: Dynamics = field(default_factory=Dynamics)
     name: str = "replica"
     base_dir: str = "."  # where relative file names in the scene are resolved
+    # where the values came from (the provenance of every result file): the scene file read, the
+    # preset applied and the --set overrides, in order
+    source: str = field(default="", compare=False)
+    preset: str = field(default="", compare=False)
+    overrides: tuple[str, ...] = field(default=(), compare=False)
 
     # ---- derived quantities -----------------------------------------------------------------
     def ramp(self) -> list[float]:

@@ -9,12 +9,12 @@ in total, wall time (all methods in the same run, so that their ratios are meani
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
 from ..build import Models, build
-from ..coupling.registry import make_solver, method_spec
+from ..coupling.registry import check_coupling, method_spec, solver_class
 from ..errors import SolverError
 from ..loading import LoadStep
 from ..results import RunResult
@@ -69,8 +69,13 @@ def run_method(models: Models, steps: list[LoadStep], coupling, label: str, prog
 
 def method_settings(scene: Scene, spec: str):
     """The coupling settings of a method spec (see coupling.registry.method_spec) on the scene's."""
-    coupling = replace(scene.coupling, **method_spec(spec))
-    make_solver(coupling).close()  # checks the combination before any solve
+    spec = method_spec(spec)
+    taken = {f.name for f in fields(solver_class(spec["method"]).Settings)}
+    # the scene's model Jacobian and inner solver apply to the methods that take them; the others
+    # run without (a method spec that names one for a method that does not take it is refused)
+    inherited = {k: v for k, v in (("jacobian", "none"), ("inner", "iqnils")) if k not in taken and k not in spec}
+    coupling = replace(scene.coupling, **inherited, **spec)
+    check_coupling(coupling).close()  # checks the combination and its PETSc options before any solve
     return coupling
 
 
@@ -79,8 +84,12 @@ def compare_methods(scene: Scene, methods, *, ref_method: str = "anderson", ref_
     settings = [method_settings(scene, m) for m in methods]  # a bad spec fails before any solve
     models = build(scene)
     steps = scene.load_steps()
-    ref_settings = replace(method_settings(scene, ref_method), cv=scene.coupling.cv / ref_factor,
-                           max_iterations=max(scene.coupling.max_iterations, 200))
+    base = method_settings(scene, ref_method)
+    # the reference's tolerances are its own: the user's PETSc tolerances are for the methods compared
+    tolerances = ("snes_atol", "snes_rtol", "snes_stol", "snes_max_it")
+    ref_settings = replace(base, cv=scene.coupling.cv / ref_factor,
+                           max_iterations=max(scene.coupling.max_iterations, 200),
+                           petsc_options={k: v for k, v in base.petsc_options.items() if k not in tolerances})
     ref = run_method(models, steps, ref_settings, f"reference ({ref_method}, cv/{ref_factor:g})", progress)
     if ref.result is None:
         raise SolverError(f"compare: the reference solve failed: {ref.error}", reason="reference failed")
@@ -114,10 +123,11 @@ def methods_table(ref: MethodRun, runs: list[MethodRun]) -> Table:
 def slices_table(runs: list[MethodRun]) -> Table:
     table = Table(["slices", "fluid marches", "wall time (s)", "max |dA_c| vs finest (mm^2)",
                    "max |dA_c| / A_c(0) (%)", "max |dP_c0| vs finest (Pa)"])
-    finest = runs[-1]
+    solved = [r for r in runs if r.steps is not None]
+    finest = solved[-1] if solved else None  # the finest slice count that solved is the reference
     for r in runs:
         if r.steps is None:
-            table.add([r.label, "failed", "", "", "", ""])
+            table.add([r.label, f"failed: {r.error}", "", "", "", ""])
             continue
         dA = np.abs(r.A_c - finest.A_c)
         dP = np.abs(r.P_c0 - finest.P_c0)

@@ -288,15 +288,39 @@ class Sweep:
         text = scene_to_toml(load_scene(self.scene_arg, list(self.base), preset=self.preset), comments=False)
         return hashlib.sha256((text + "\n#ref " + " ".join(self.reference)).encode()).hexdigest()[:16]
 
-    def load_done(self, fp: str) -> dict:
+    def _on_disk(self) -> dict | None:
         if self.fresh or not self.json_path.is_file():
-            return {}
+            return None
         try:
-            data = json.loads(self.json_path.read_text())
-        except (OSError, json.JSONDecodeError):
-            return {}
-        if data.get("fingerprint") != fp:
-            self.progress(f"{self.json_path}: results of another scene or reference, not reused")
+            return json.loads(self.json_path.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise InputError(f"{self.json_path}: not a readable sweep ({exc}); remove it, or give --fresh to "
+                             "replace it") from None
+
+    def check_variants(self) -> None:
+        """Every variant's scene loads and its coupling settings pass their checks (PETSc's too),
+        before the first solve: a bad variant is an InputError naming it, with nothing written."""
+        from ..coupling.registry import check_coupling
+        from ..scene import load_scene
+
+        for label, ov in [("reference", tuple(self.reference))] + [(v.label, v.overrides) for v in self.variants]:
+            try:
+                check_coupling(load_scene(self.scene_arg, list(self.base) + list(ov), preset=self.preset).coupling).close()
+            except InputError as exc:
+                raise InputError(f"tradeoff variant '{label}' ({', '.join(ov)}): {exc}") from None
+
+    def check_resumable(self) -> None:
+        """InputError if the sweep's JSON on disk holds the sweep of another scene or reference (it
+        would be overwritten): --name or --output-dir for a new sweep, --fresh to replace it."""
+        data = self._on_disk()
+        if data is not None and data.get("fingerprint") != self.fingerprint():
+            raise InputError(f"{self.json_path} holds the sweep of another scene or reference (scene "
+                             f"{data.get('scene')!r}, overrides {data.get('base')}, reference {data.get('reference')}); "
+                             "give another --name or --output-dir, or --fresh to replace it")
+
+    def load_done(self, fp: str) -> dict:
+        data = self._on_disk()
+        if data is None or data.get("fingerprint") != fp:
             return {}
         return {r["key"]: r for r in data.get("records", [])}
 
@@ -341,7 +365,13 @@ class Sweep:
 
     def write(self, fp: str, records: dict) -> dict:
         recs = list(records.values())
-        atomic_write_json(self.json_path, {"fingerprint": fp, "scene": self.scene_arg or "replica",
+        from ..provenance import SCHEMA_VERSION, provenance
+        from ..scene import load_scene
+
+        atomic_write_json(self.json_path, {"schema": "monolithic_fsi.tradeoff", "schema_version": SCHEMA_VERSION,
+                                           "provenance": provenance(load_scene(self.scene_arg, list(self.base),
+                                                                               preset=self.preset)),
+                                           "fingerprint": fp, "scene": self.scene_arg or "replica",
                                            "base": list(self.base), "reference": list(self.reference),
                                            "records": _json_clean(recs)})
         summary = summarize(recs)

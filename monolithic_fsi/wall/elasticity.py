@@ -317,6 +317,54 @@ def nodal_displacement(basis, u: np.ndarray) -> np.ndarray:
     return u[basis.nodal_dofs].T
 
 
+# --------------------------------------------------------------------------- full-resolution output
+#
+# VTK_TRIQUADRATIC_HEXAHEDRON (meshio "hexahedron27", the same order) lists its 27 nodes by their
+# parametric coordinates (r, s, t) in [0, 1]^3 (vtkTriQuadraticHexahedron::GetParametricCoords):
+# the corners, the 12 edge midpoints (bottom, top, vertical), the 6 face centres (x = 0, x = 1,
+# y = 0, y = 1, z = 0, z = 1) and the centre. scikit-fem numbers the local DOFs of ElementHex2
+# as vertices, edges, facets, interior, each at its reference point X in ElementHex2.doflocs
+# (the vertices at ElementHex1.doflocs). Its own hex8 export (skfem.io.meshio.HEX_MAPPING) writes
+# as VTK corner j the vertex at X = 1 - (r_j, s_j, t_j): the two reference cubes are mirrored. The
+# same map of the cube places every other node: VTK node j is the local DOF at X = 1 - (r_j, s_j,
+# t_j) (tests/test_fields.py checks the order against scikit-fem's hex27 export order, and by
+# interpolating an exactly quadratic field through the written cells with VTK's shape functions).
+_VTK_HEX27_PCOORDS = np.array(
+    [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1],
+     [.5, 0, 0], [1, .5, 0], [.5, 1, 0], [0, .5, 0], [.5, 0, 1], [1, .5, 1], [.5, 1, 1], [0, .5, 1],
+     [0, 0, .5], [1, 0, .5], [1, 1, .5], [0, 1, .5],
+     [0, .5, .5], [1, .5, .5], [.5, 0, .5], [.5, 1, .5], [.5, .5, 0], [.5, .5, 1], [.5, .5, .5]])
+
+
+def _vtk_order(elem) -> np.ndarray:
+    """Local DOF of the scalar element ``elem`` (Hex1 or Hex2) at each VTK node (8 or 27)."""
+    locs = np.asarray(elem.doflocs, dtype=float)
+    want = 1.0 - _VTK_HEX27_PCOORDS[:locs.shape[0]]
+    order = np.array([int(np.argmin(np.abs(locs - w).sum(axis=1))) for w in want])
+    if not (np.allclose(locs[order], want) and np.unique(order).size == order.size):
+        raise AssertionError("the VTK node order of the hexahedron does not match the element's DOFs")
+    return order
+
+
+VTK_HEX8_ORDER = _vtk_order(ElementHex1())
+VTK_HEX27_ORDER = _vtk_order(ElementHex2())
+
+
+def write_hex_fields(path, points: np.ndarray, cells: np.ndarray, point_data: dict | None = None,
+                     cell_data: dict | None = None) -> Path:
+    """A VTU of hexahedra (8 nodes: "hexahedron", 27: "hexahedron27", VTK order) with fields."""
+    import meshio
+
+    path = Path(path)
+    if path.suffix not in (".vtu", ".xdmf"):
+        raise InputError(f"wall.write_fields: '{path}' must end in .vtu or .xdmf")
+    kind = {8: "hexahedron", 27: "hexahedron27"}[cells.shape[1]]
+    meshio.write(path, meshio.Mesh(np.asarray(points, dtype=float), [(kind, np.asarray(cells, dtype=np.int64))],
+                                   point_data={k: np.asarray(v) for k, v in (point_data or {}).items()},
+                                   cell_data={k: [np.asarray(v)] for k, v in (cell_data or {}).items()}))
+    return path
+
+
 # --------------------------------------------------------------------------- model
 
 class WallModel:
@@ -540,11 +588,64 @@ class WallModel:
     def von_mises(self, u: np.ndarray) -> np.ndarray:
         return von_mises_cells(self.mesh, self.element, u, self.material)
 
-    def write_fields(self, path, u: np.ndarray) -> Path:
-        """VTU or XDMF file with point data 'displacement' (m) and cell data 'von_mises' (Pa)."""
+    # Nodes of the displacement field: node n carries the DOFs 3 n, 3 n + 1, 3 n + 2 (scikit-fem's
+    # ElementVector numbers the components of one node consecutively; one scalar DOF per vertex,
+    # edge, facet and cell for Hex2, per vertex for Hex1), at basis.doflocs[:, 3 n].
+    @property
+    def n_nodes(self) -> int:
+        """Nodes of the displacement field: the vertices (hex1), every triquadratic node (hex2, q2q1)."""
+        return self.basis.N // 3
+
+    def node_points(self) -> np.ndarray:
+        """(n_nodes, 3) undeformed coordinates of the nodes of the displacement field (m); the
+        vertices come first, exactly the mesh's."""
+        pts = np.asarray(self.basis.doflocs[:, 0::3], dtype=float).T.copy()
+        nv = self.mesh.p.shape[1]
+        vertex = self.basis.nodal_dofs[0] // 3  # the node of every vertex (its index: vertices first)
+        if not (np.array_equal(vertex, np.arange(nv)) and np.allclose(pts[:nv], self.mesh.p.T, rtol=0,
+                                                                      atol=1e-12 * np.abs(self.mesh.p).max())):
+            raise AssertionError("unexpected node numbering of the displacement field")
+        pts[:nv] = self.mesh.p.T
+        return pts
+
+    def node_cells(self) -> np.ndarray:
+        """(n_elements, 8 or 27) nodes of every element in VTK order (hexahedron / hexahedron27)."""
+        dofs = self.basis.element_dofs
+        if not (np.all(dofs[0::3] % 3 == 0) and np.all(dofs[1::3] == dofs[0::3] + 1)
+                and np.all(dofs[2::3] == dofs[0::3] + 2)):
+            raise AssertionError("unexpected DOF numbering of the vector element")
+        order = VTK_HEX8_ORDER if self.element == "hex1" else VTK_HEX27_ORDER
+        return (dofs[0::3] // 3)[order].T.copy()
+
+    def node_displacement(self, u: np.ndarray) -> np.ndarray:
+        """(n_nodes, 3) displacement (m) at every node of the field (the DOF vector, reshaped)."""
+        return np.asarray(u, dtype=float).reshape(-1, 3)
+
+    def boundary_nodes(self, name: str = "outer") -> np.ndarray:
+        """The nodes of the field on the facets of ``name`` (vertices, and for Hex2 the edge and
+        facet nodes)."""
+        return np.unique(self.boundary_dofs(name) // 3)
+
+    def write_fields(self, path, u: np.ndarray, point_data: dict | None = None, full: bool = False) -> Path:
+        """VTU or XDMF file with point data 'displacement' (m) and cell data 'von_mises' (Pa).
+
+        Default: the mesh (hex8) with the displacement at its vertices (and its named boundaries).
+        ``full``: the field at full resolution, hex8 for hex1 and the 27-node hexahedra
+        ("hexahedron27", VTK_TRIQUADRATIC_HEXAHEDRON) of the quadratic elements with the
+        displacement at every node; ``point_data`` (arrays of n_nodes rows) is written with it."""
         path = Path(path)
         if path.suffix not in (".vtu", ".xdmf"):
             raise InputError(f"wall.write_fields: '{path}' must end in .vtu or .xdmf")
+        if point_data and not full:
+            raise InputError("wall.write_fields: point_data goes with full=True (it lives on every node)")
+        if full:
+            data = {"displacement": self.node_displacement(u), **(point_data or {})}
+            for k, v in data.items():
+                if np.shape(v)[0] != self.n_nodes:
+                    raise InputError(f"wall.write_fields: point data '{k}' has {np.shape(v)[0]} rows, "
+                                     f"the field has {self.n_nodes} nodes")
+            return write_hex_fields(path, self.node_points(), self.node_cells(), data,
+                                    {"von_mises": self.von_mises(u)})
         return write_mesh(path, self.mesh,
                           point_data={"displacement": nodal_displacement(self.basis, u)},
                           cell_data={"von_mises": self.von_mises(u)})

@@ -128,12 +128,36 @@ class FEWall(Wall):
         p (n_slices, nx) (for the field output)."""
         return self._solve(self.model.water_load(P_ext) + self.load_matrix @ np.asarray(p, dtype=float).ravel())
 
-    def write_fields(self, path, P_ext: float, p: np.ndarray):
-        """The displacement (point data, m) and von Mises stress (cell data, Pa) of the mesh, VTU."""
+    def node_pressures(self, P_ext: float, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(air, water) pressures (Pa) at the nodes of the field (WallModel.node_points): the air
+        pressure of the slice that holds the node's z (a node on the edge between two slices takes
+        the slice above), interpolated linearly in x between the stations as in the load, on the
+        outer (wet) face; P_ext on the inner face; 0 elsewhere."""
+        p = np.asarray(p, dtype=float).reshape(self.pressure_shape)
+        pts = self.model.node_points()
+        air = np.zeros(pts.shape[0])
+        outer = self.model.boundary_nodes("outer")
+        k = self.slices.index_of(pts[outer, 2])
+        for s in np.unique(k):
+            air[outer[k == s]] = np.interp(pts[outer[k == s], 0], self.x, p[s])
+        water = np.zeros(pts.shape[0])
+        water[self.model.boundary_nodes("inner")] = float(P_ext)
+        return air, water
+
+    def write_fields(self, path, P_ext: float, p: np.ndarray, full: bool = False):
+        """The displacement (point data, m) and von Mises stress (cell data, Pa) of the mesh, VTU.
+
+        ``full``: at full resolution (27-node hexahedra for the quadratic elements,
+        WallModel.write_fields) with the loads as point data too, 'air_pressure' on the outer face
+        and 'water_pressure' on the inner one (Pa, node_pressures)."""
         from ..io import atomic_write_files
 
         u = self.full_displacement(P_ext, p)
-        return atomic_write_files(path, lambda tmp: self.model.write_fields(tmp, u))
+        if not full:
+            return atomic_write_files(path, lambda tmp: self.model.write_fields(tmp, u))
+        air, water = self.node_pressures(P_ext, p)
+        return atomic_write_files(path, lambda tmp: self.model.write_fields(
+            tmp, u, {"air_pressure": air, "water_pressure": water}, full=True))
 
     # -- geometry ---------------------------------------------------------------------------------
     def _probe_lines(self, zs: np.ndarray) -> list[tuple[sp.csr_matrix, sp.csr_matrix]]:

@@ -13,10 +13,14 @@ Structured mesh: nodes on a (r, theta, z) tensor grid; element local axes (xi1, 
   faces through the thickness where the latex rests on the support.
 
 Files are scikit-fem's own (``MeshHex.save``/``MeshHex.load`` through meshio): VTU and XDMF keep
-the named boundaries as scikit-fem's cell data, Gmsh files as physical groups of boundary quads
-(a mesh made with gmsh itself is read the same way). Every mesh read is checked (``check_mesh``).
+the named boundaries as scikit-fem's cell data. Boundaries the loader does not see are read as
+earlier versions wrote them (``face:<name>`` cell data) or as Gmsh writes them (physical groups
+of boundary quads): ``legacy_boundaries``. Every mesh read is checked (``check_mesh``).
 """
 from __future__ import annotations
+
+import contextlib
+import io
 
 import math
 from dataclasses import dataclass, replace
@@ -251,12 +255,50 @@ def read_mesh(path, required: tuple[str, ...] = REQUIRED_TAGS) -> MeshHex:
         raise InputError(f"mesh file '{path}' does not exist")
     if path.suffix not in MESH_SUFFIXES:
         raise InputError(f"mesh file '{path}': suffix must be one of {', '.join(MESH_SUFFIXES)}")
+    said = io.StringIO()
     try:
-        mesh = MeshHex.load(path)
-    except Exception as exc:  # meshio and scikit-fem raise many types
-        raise InputError(f"mesh file '{path}' could not be read as a hexahedral mesh: {exc}") from exc
+        with contextlib.redirect_stdout(said), contextlib.redirect_stderr(said):
+            mesh = MeshHex.load(path)
+    except (Exception, SystemExit) as exc:  # meshio raises many types, and exits on some files
+        words = " ".join(said.getvalue().split()) or str(exc) or type(exc).__name__
+        raise InputError(f"mesh file '{path}' could not be read as a hexahedral mesh: {words}") from None
     if not isinstance(mesh, MeshHex):
         raise InputError(f"mesh file '{path}': element type must be 'hexahedron' (8-node), got "
                          f"{type(mesh).__name__}")
+    if any(name not in (mesh.boundaries or {}) for name in required):
+        legacy = legacy_boundaries(path, mesh)
+        if legacy:
+            mesh = mesh.with_boundaries({**(mesh.boundaries or {}), **legacy})
     check_mesh(mesh, required)
     return mesh
+
+
+# VTK's local faces of a hexahedron, in the order of the face:<name> cell data of the files that
+# monolithic_fsi 0.1 wrote before scikit-fem's own format (one 0/1 flag per local face)
+_VTK_HEX_FACES = np.array([[0, 3, 7, 4], [1, 2, 6, 5], [0, 1, 5, 4], [3, 2, 6, 7], [0, 1, 2, 3], [4, 5, 6, 7]])
+
+
+def legacy_boundaries(path, mesh: MeshHex) -> dict[str, np.ndarray]:
+    """Named boundaries of a mesh file that scikit-fem's loader does not see: the ``face:<name>``
+    cell data of the VTU/XDMF files of earlier versions, or the physical groups of boundary quads
+    of a Gmsh file (names from its $PhysicalNames). Facets are matched by their node sets (the
+    loader keeps the file's node numbering)."""
+    import meshio
+
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        m = meshio.read(path)
+    facet_of = {tuple(f): n for n, f in enumerate(np.sort(mesh.facets, axis=0).T)}
+    out: dict[str, set] = {}
+    hexes = [n for n, c in enumerate(m.cells) if c.type == "hexahedron"]
+    for key in [k for k in m.cell_data if k.startswith("face:")]:
+        for n in hexes:
+            flags = np.asarray(m.cell_data[key][n]).reshape(-1, 6).astype(bool)
+            faces = np.sort(m.cells[n].data[:, _VTK_HEX_FACES], axis=-1)[flags]
+            out.setdefault(key[len("face:"):], set()).update(facet_of.get(tuple(f), -1) for f in faces)
+    if not out and "gmsh:physical" in m.cell_data:
+        names = {int(v[0]): k for k, v in (m.field_data or {}).items()}
+        for block, tags in zip(m.cells, m.cell_data["gmsh:physical"]):
+            if block.type == "quad":
+                for quad, tag in zip(np.sort(block.data, axis=1), tags):
+                    out.setdefault(names.get(int(tag), str(int(tag))), set()).add(facet_of.get(tuple(quad), -1))
+    return {name: np.array(sorted(f for f in facets if f >= 0), dtype=np.int64) for name, facets in out.items()}

@@ -24,12 +24,50 @@ def mesh_spec(scene, **changes):
 
 
 def wall_mesh(scene):
-    """The hex mesh of the deformable window: the scene's mesh file, or generated."""
+    """The hex mesh of the deformable window: the scene's mesh file (checked against the scene's
+    geometry: check_mesh_fits), or generated."""
     from .mesh import read_mesh, shell_mesh
 
     if scene.wall.mesh:
-        return read_mesh(scene.resolve(scene.wall.mesh))
+        mesh = read_mesh(scene.resolve(scene.wall.mesh))
+        check_mesh_fits(mesh, mesh_spec(scene), f"wall.mesh = {scene.wall.mesh!r}")
+        return mesh
     return shell_mesh(mesh_spec(scene))
+
+
+def check_mesh_fits(mesh, spec, what: str) -> None:
+    """InputError unless the mesh is the scene's window: its nodes reach the inner and the outer
+    radius of the tube (geometry.D / 2 - wall.thickness and geometry.D / 2 about the tube's axis,
+    to 1e-3 of the thickness) and span |x| = geometry.window_a on the outer surface and
+    |z| = geometry.window_b (to 1e-3 of each). A mesh in mm, or of another window, is rejected: the
+    coupling probes the wall where the scene says it is."""
+    import numpy as np
+
+    x, y, z = mesh.p
+    r = np.hypot(x, y - spec.y_axis)
+    outer = np.unique(mesh.facets[:, mesh.boundaries["outer"]])
+    checks = (("outer radius", float(r.max()), spec.R_outer, "geometry.D / 2", 1e-3 * spec.thickness),
+              ("inner radius", float(r.min()), spec.R_outer - spec.thickness, "geometry.D / 2 - wall.thickness",
+               1e-3 * spec.thickness),
+              ("largest |x| on the outer surface", float(np.abs(x[outer]).max()), spec.a, "geometry.window_a",
+               1e-3 * spec.a),
+              ("largest |z|", float(np.abs(z).max()), spec.b, "geometry.window_b", 1e-3 * spec.b))
+    for label, got, want, key, tol in checks:
+        if not abs(got - want) <= tol:
+            raise InputError(f"{what}: the mesh does not fit the scene's window: its {label} is {got:.6g} m, the "
+                             f"scene's ({key}) is {want:.6g} m, allowed difference {tol:.2g} m (mesh coordinates "
+                             "are in metres, the tube's axis at x = 0, y = geometry.h_c0 + geometry.D / 2)")
+
+
+def circumferential_cells(mesh, spec) -> int:
+    """Elements around the tube over the window: the distinct angles of the outer surface's nodes
+    less one (the probe density of the gap lines follows the mesh, not the scene's wall.n_circ)."""
+    import numpy as np
+
+    x, y, _ = mesh.p
+    outer = np.unique(mesh.facets[:, mesh.boundaries["outer"]])
+    theta = np.round(np.arctan2(x[outer], spec.y_axis - y[outer]), 9)
+    return max(1, np.unique(theta).size - 1)
 
 
 def _rigid(scene, x, h0, slices) -> Wall:
@@ -43,9 +81,11 @@ def _elastic(scene, x, h0, slices) -> Wall:
     from .fe import FEWall
 
     g, w = scene.geometry, scene.wall
-    model = WallModel(wall_mesh(scene), Material(E=w.E, nu=w.nu), element=w.element)
+    mesh = wall_mesh(scene)
+    model = WallModel(mesh, Material(E=w.E, nu=w.nu), element=w.element)
     return FEWall(model, x, h0, slices, window_a=g.window_a, window_b=g.window_b, R=g.D / 2, h_c0=g.h_c0,
-                  n_circ=w.n_circ, duct_width=g.duct_width)
+                  n_circ=circumferential_cells(mesh, mesh_spec(scene)) if w.mesh else w.n_circ,
+                  duct_width=g.duct_width)
 
 
 _FACTORIES: dict[str, Callable] = {"rigid": _rigid, "elastic": _elastic}
