@@ -185,7 +185,8 @@ def tradeoff(summary: dict, path: Path) -> Path:
     from .studies.tradeoff import ACCURATE_TOL as accurate_tol, FAST_TOL as fast_tol, cost_of
 
     rows = [r for r in summary["rows"] if r.get("epsmax_A") is not None and r["kind"] == "variant"]
-    fig = _figure(16, 7)
+    n_key = max(len(summary["front_A"]), len(summary["front_P"]))
+    fig = _figure(16, 6.5 + 0.15 * n_key)
     axes = fig.subplots(1, 2)
     floor = 1e-6
     for ax, key, fkey, title in ((axes[0], "epsmax_A", "front_A", A_C), (axes[1], "epsmax_P", "front_P", P_C0)):
@@ -194,9 +195,15 @@ def tradeoff(summary: dict, path: Path) -> Path:
         ax.scatter(t, e, s=14, c="0.5", label="variants")
         fr = summary[fkey]
         ax.plot([cost_of(r) for r in fr], [max(100 * r[key], floor) for r in fr], "r.-", label="Pareto front")
-        for i, r in enumerate(fr):
-            ax.annotate(r["label"], (cost_of(r), max(100 * r[key], floor)), fontsize=6,
-                        xytext=(4, 6 if i % 2 else -10), textcoords="offset points")
+        # the front's points numbered on the plot, their settings in a key below it (labels
+        # beside the points overlap where the front is steep)
+        for i, r in enumerate(fr, start=1):
+            ax.annotate(str(i), (cost_of(r), max(100 * r[key], floor)), fontsize=7, color="r", weight="bold",
+                        xytext=(4, 3), textcoords="offset points")
+        key_text = "\n".join(f"{i:2d}  {cost_of(r):6.2f} s  {100 * r[key]:8.3g} %  {r['label']}"
+                             for i, r in enumerate(fr, start=1))
+        ax.text(0.0, -0.1, "Pareto front:\n" + key_text, transform=ax.transAxes, va="top", fontsize=7,
+                family="monospace")
         ax.set_xscale("log")
         ax.set_yscale("log")
         ys = list(e) + ([100 * fast_tol, 100 * accurate_tol] if key == "epsmax_A" else [])
