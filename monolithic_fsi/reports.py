@@ -112,7 +112,7 @@ def summary_text(v: Validation, rows: list[Row], paper: dict, text: dict) -> str
               find_row(rows, f"Re = Q / (W nu) at Pe = {Pe:g} Pa", "this code").values() if x is not None]
     re_lo, re_hi = (min(ratios), max(ratios)) if ratios else (float("nan"), float("nan"))
     exp_mean, num_mean = paper["P_c0_exp_at_Pe_max"]["mean"], paper["P_c0_num_at_Pe_max"]["mean"]
-    seg = [c for c in v.crosschecks if c["check"].startswith(v.scene.coupling.method)]
+    seg = [c for c in v.crosschecks if c["check"].startswith(v.options.scheme)]
     sl = [c for c in v.crosschecks if "slices" in c["check"]]
     Ps = ", ".join(f"{p:g}" for p in v.options.p_exts)
     vals = [me[p] for p in v.options.p_exts if me.get(p) is not None]
@@ -142,7 +142,7 @@ def summary_text(v: Validation, rows: list[Row], paper: dict, text: dict) -> str
         f"paper's Re uses other scales than Q / W and nu = {v.scene.flow.nu_air:g} m^2/s).",
     ]
     if seg:
-        lines.append(f"- Cross-checks: the scene's {v.scene.coupling.method} st = {st}, it = "
+        lines.append(f"- Cross-checks: the {v.options.scheme} st = {st}, it = "
                      f"{v.scene.coupling.iterations} scheme against a converged {v.options.snes_method} solve differs "
                      f"by at most {100 * max(c['epsmax_A'] for c in seg):.2f} % of A_c(0) and "
                      f"{100 * max(c['epsmax_P'] for c in seg):.2f} % of Pe_max in P_c^0 (eps_max)"

@@ -130,7 +130,7 @@ def test_on_a_soft_replica_picard_fails_where_anderson_converges():
     assert len(err.value.partial) == 2
     ref = solve(replace(models, problem=models.problem.fresh()), coupling=replace(scene.coupling, method="anderson"))
     assert all(s.converged and s.load_cuts == 0 for s in ref.steps)
-    seg = solve(replace(models, problem=models.problem.fresh()))
+    seg = solve(replace(models, problem=models.problem.fresh()), coupling=replace(scene.coupling, method="segregated"))
     assert sum(not s.converged for s in seg.steps) >= 5
     dA = np.abs(seg.curve("A_c") - ref.curve("A_c"))
     assert np.all(dA <= W * (seg.curve("residual") + cv) / (1 - rho))

@@ -47,7 +47,8 @@ from monolithic_fsi.results import step_results
 from monolithic_fsi.scene import load_scene
 
 METHODS = method_names()
-BASE = ["flow.nx=80", "flow.ny=30", "geometry.slices=3", "loading.steps=4", "coupling.max_iterations=60"]
+BASE = ["flow.nx=80", "flow.ny=30", "geometry.slices=3", "loading.steps=4", "coupling.max_iterations=60",
+        "coupling.jacobian='none'"]  # every method as itself (its model Jacobian is a method spec of compare)
 SUCTION_BP = "flow.model='bernoulli_poiseuille'"
 LOOP_GAIN = 0.9  # bound of the loop gain's spectral radius on these cases (see the module docstring)
 # the tight solution: cv / REF_FACTOR = 1e-8 m, above the noise of the fixed-point map that the flux
@@ -407,7 +408,7 @@ def test_bad_values_raise_input_error_naming_the_key():
                     (["loading.P_ext=-1"], "loading.P_ext"), (["loading.Pe_max=3001"], "loading.Pe_max"),
                     (["geometry.h_c0=0"], "geometry.h_c0"), (["loading.steps=0"], "loading.steps"),
                     (["wall.nu=nan"], "wall.nu"), (["coupling.method='picard'"], "coupling.method"),
-                    (["coupling.jacobian='bernoulli'"], "coupling.jacobian")]:
+                    (["coupling.method='segregated'", "coupling.jacobian='bernoulli'"], "coupling.jacobian")]:
         with pytest.raises(InputError) as info:
             scene = load_scene(None, ov)
             from monolithic_fsi.coupling.registry import make_solver

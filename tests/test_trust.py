@@ -119,7 +119,8 @@ def test_tradeoff_never_overwrites_another_scenes_sweep(tmp_path, capsys):
 def test_unconverged_steps_are_stated_in_summary_warnings_csv_and_strict_exits_3(tmp_path, capsys):
     """The paper's scheme with one iteration per step cannot meet cv = 1e-3 mm on a flowing step
     (the first change is the whole load increment's deflection): every such step is named."""
-    argv = ["run", *SMALL, "--set", "coupling.iterations=1", "--output-dir", str(tmp_path), "-q"]
+    argv = ["run", *SMALL, "--set", 'coupling.method="segregated"', "--set", "coupling.iterations=1",
+            "--output-dir", str(tmp_path), "-q"]
     assert main(argv) == 0
     out, err = capsys.readouterr()
     data = validate(tmp_path / "replica.json")

@@ -106,7 +106,9 @@ def _synthetic_measured(path, E: float):
     """A 'measured' curve that is a simulation with Young's modulus E (labelled so in the file)."""
     from monolithic_fsi.run import run_scene
 
-    sc = with_values(load_scene(None, COARSE), wall={"E": E}, loading={"P_ext": 300.0, "steps": 5})
+    # the protocol's scheme (the paper's segregated scheme, Options.scheme), not the scene's default method
+    sc = with_values(load_scene(None, COARSE), wall={"E": E}, loading={"P_ext": 300.0, "steps": 5},
+                     coupling={"method": V.PAPER_SCHEME})
     res = run_scene(sc)
     lines = [f"# SYNTHETIC, NOT MEASURED: simulation of this code with wall.E = {E:g} Pa (test of the CSV path)",
              "Pe,P_c0,A_c,P_c16"]

@@ -19,7 +19,7 @@ def _measured(items: list[str]) -> dict:
 
 
 def options_from_args(args):
-    from ..coupling.registry import method_names
+    from ..coupling.registry import method_names, method_spec
     from ..coupling.snes import SNES_TYPES
     from ..studies.validation import P_EXTS, PE_MAX_ROW_A, PE_MAXS, Options
 
@@ -38,8 +38,9 @@ def options_from_args(args):
     cross = p_exts if not quick else ((300.0,) if 300.0 in p_exts else p_exts[:1])
     if args.snes_method not in SNES_TYPES or args.snes_method not in method_names():
         raise InputError(f"--snes-method {args.snes_method!r}: allowed: {', '.join(SNES_TYPES)}")
+    method_spec(args.scheme)  # an unknown method is bad input
     return Options(p_exts=tuple(p_exts), pe_maxs=tuple(pe_maxs), fine_step=step, snes_method=args.snes_method,
-                   crosscheck_p_exts=tuple(cross), measured=_measured(args.measured), quick=quick)
+                   scheme=args.scheme, crosscheck_p_exts=tuple(cross), measured=_measured(args.measured), quick=quick)
 
 
 def cmd_validate(args, petsc_args) -> int:
@@ -59,7 +60,7 @@ def cmd_validate(args, petsc_args) -> int:
     docs = Path(args.docs) if args.docs else (None if options.quick or args.no_docs else Path("docs") / "validation.md")
     prepare(scene, directories=[(Path(args.output_dir), "--output-dir")],
             files=[(docs, "--docs" if args.docs else "the report docs/validation.md")] if docs else [],
-            couplings=[scene.coupling, method_settings(scene, options.snes_method)], models=False)
+            couplings=[method_settings(scene, options.scheme), method_settings(scene, options.snes_method)], models=False)
     progress(f"validate: P_ext {', '.join(f'{p:g}' for p in options.p_exts)} Pa; Pe_max "
              f"{', '.join(f'{p:g}' for p in options.pe_maxs)} Pa; fine ramp {options.fine_step:g} Pa"
              + (f"; fitted: {', '.join(fitted_overrides)}" if fitted_overrides else "; nothing fitted"))
@@ -92,6 +93,9 @@ def register(subparsers) -> None:
     p.add_argument("--fine-step", type=float, default=None,
                    help="Pe step (Pa) of the fine ramp that locates the maximal closure (default: 25, quick: 50)")
     p.add_argument("--snes-method", default="anderson", help="SNES method of the cross-check (default: %(default)s)")
+    p.add_argument("--scheme", default="segregated",
+                   help="coupling method of the protocol's ramps (default: the paper's segregated scheme, st = "
+                        "loading.steps, it = coupling.iterations, whatever the scene's coupling.method)")
     p.add_argument("--measured", action="append", default=[], metavar="P_EXT=FILE",
                    help="a measured curve for one P_ext (CSV: Pe,P_c0,A_c[,P_c16] in Pa, Pa, m^2; first row at "
                         "Pe = 0); fills the eps2, eps_max, R^2 rows; repeatable")

@@ -126,7 +126,10 @@ class IQNILS:
 class NestedIQNILS(StepSolver):
     """One load step of the nested problem d = G(d) (a flux root find per slice in every G) by
     IQN-ILS, optionally on the model-preconditioned map d - J^-1 R(d) (``jacobian``: a model
-    Jacobian of model_jacobian.py), tested on max |R| in both cases."""
+    Jacobian of model_jacobian.py), tested on max |R| in both cases. With the model Jacobian it is
+    the package's default method (``coupling.jacobian = "auto"``: measured, docs/coupling.md)."""
+
+    default_jacobian = "bernoulli"
 
     @dataclass(frozen=True)
     class Settings:

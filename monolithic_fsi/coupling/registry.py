@@ -6,6 +6,7 @@ A step solver solves one load step of a ``CoupledProblem`` from a start d0 and r
 * ``Settings``: a frozen dataclass of the coupling settings it takes (its typed settings, picked
   by name from the scene's [coupling] section: ``settings_for``);
 * ``default_predictor``: the predictor that ``coupling.predictor = "auto"`` means for it;
+* ``default_jacobian``: the model Jacobian that ``coupling.jacobian = "auto"`` means for it;
 * ``accepts_unconverged``: whether a step is accepted at its iteration cap (the paper's scheme).
 
 ``make_solver`` builds one from the [coupling] settings (an unknown method, or a setting the method
@@ -30,6 +31,7 @@ class StepSolver(ABC):
     """One load step of the coupled problem: ``solve_step(problem, step, d0) -> StepOutcome``."""
 
     default_predictor: ClassVar[str] = "linear"
+    default_jacobian: ClassVar[str] = "none"  # what coupling.jacobian = "auto" means for it
     accepts_unconverged: ClassVar[bool] = False
 
     @dataclass(frozen=True)
@@ -113,16 +115,27 @@ def solver_class(method: str) -> type:
     return _SOLVERS[method].cls
 
 
+def resolved_jacobian(cls: type, jacobian: str) -> str:
+    """The model Jacobian that ``jacobian`` means for a solver class: "auto" is the class's own
+    default (``default_jacobian``; "none" for a class that takes none)."""
+    if jacobian != "auto":
+        return jacobian
+    return cls.default_jacobian if "jacobian" in {f.name for f in fields(cls.Settings)} else "none"
+
+
 def settings_for(cls: type, coupling) -> Any:
     """The typed settings of a solver class, picked by name from the [coupling] settings."""
-    return cls.Settings(**{f.name: getattr(coupling, f.name) for f in fields(cls.Settings)})
+    values = {f.name: getattr(coupling, f.name) for f in fields(cls.Settings)}
+    if "jacobian" in values:
+        values["jacobian"] = resolved_jacobian(cls, values["jacobian"])
+    return cls.Settings(**values)
 
 
 def make_solver(coupling) -> StepSolver:
     """The step solver of the [coupling] settings (a ``CouplingSettings``)."""
     cls = solver_class(coupling.method)
     taken = {f.name for f in fields(cls.Settings)}
-    if coupling.jacobian != "none" and "jacobian" not in taken:
+    if resolved_jacobian(cls, coupling.jacobian) != "none" and "jacobian" not in taken:
         raise InputError(f"coupling.jacobian = {coupling.jacobian!r}: the {coupling.method} scheme takes no model "
                          "Jacobian; allowed with it: 'none'")
     if coupling.inner != "iqnils" and "inner" not in taken:

@@ -16,10 +16,13 @@ from .registry import JACOBIANS, inner_names, method_names
 
 @dataclass(frozen=True)
 class CouplingSettings:
-    method: str = param("segregated", "fixed-point solver of the wall displacement: segregated (the paper), aitken, "
-                        "iqnils, a PETSc SNES type (nrichardson, anderson, ngmres, qn, newtonls, newtontr), or "
-                        "monolithic (the slice fluxes as unknowns beside d)",
-                        choices=method_names, source="paper: segregated")
+    method: str = param("iqnils", "fixed-point solver of the wall displacement: segregated (the paper's scheme), "
+                        "aitken, iqnils, a PETSc SNES type (nrichardson, anderson, ngmres, qn, newtonls, "
+                        "newtontr), or monolithic (the slice fluxes as unknowns beside d)",
+                        choices=method_names,
+                        source="measured: the fewest fluid marches among the methods that converge on every "
+                               "extreme case where any method does (with jacobian = auto: its model Jacobian), "
+                               "docs/coupling.md; the paper's segregated scheme is the cross-check and validate's")
     cv: float = param(1e-6, "convergence: largest displacement change between iterations", unit="m",
                       lo=0, lo_open=True, source="paper: cv ~ 1e-3 mm")
     iterations: int = param(6, "iterations it per load step of the paper's segregated scheme",
@@ -33,11 +36,12 @@ class CouplingSettings:
                        lo=0, hi=50)
     inner: str = param("iqnils", "monolithic: solver of the flux-augmented system, iqnils or a SNES type",
                        choices=inner_names)
-    jacobian: str = param("none", "model Jacobian of the coupled residual, a preconditioner of every method but "
-                          "segregated and aitken: none, or bernoulli (the flow sensitivity of a quasi-1D "
-                          "Bernoulli flow whose pressure recovery is calibrated on the real flow; fewer marches "
-                          "on the replica, worse near a critical coupling: docs/coupling.md)",
-                          choices=JACOBIANS)
+    jacobian: str = param("auto", "model Jacobian of the coupled residual, a preconditioner of every method but "
+                          "segregated and aitken: none, bernoulli (the flow sensitivity of a quasi-1D Bernoulli "
+                          "flow whose pressure recovery is calibrated on the real flow: fewer marches on the "
+                          "replica, worse near a critical coupling: docs/coupling.md), or auto: the method's own "
+                          "default (bernoulli for iqnils, none for the others)",
+                          choices=("auto",) + JACOBIANS)
     max_cuts: int = param(3, "halvings of a load step that fails (not converged or the gap closes) before "
                           "the run stops with an error; the segregated scheme accepts its it iterations as "
                           "the paper does", lo=0, hi=20)

@@ -72,8 +72,12 @@ def method_settings(scene: Scene, spec: str):
     spec = method_spec(spec)
     taken = {f.name for f in fields(solver_class(spec["method"]).Settings)}
     # the scene's model Jacobian and inner solver apply to the methods that take them; the others
-    # run without (a method spec that names one for a method that does not take it is refused)
+    # run without (a method spec that names one for a method that does not take it is refused). A
+    # spec means what it says: METHOD is without a model Jacobian unless the scene names one
+    # (its "auto" is not inherited), METHOD+bernoulli with it
     inherited = {k: v for k, v in (("jacobian", "none"), ("inner", "iqnils")) if k not in taken and k not in spec}
+    if "jacobian" not in spec and scene.coupling.jacobian == "auto":
+        inherited["jacobian"] = "none"
     coupling = replace(scene.coupling, **inherited, **spec)
     check_coupling(coupling).close()  # checks the combination and its PETSc options before any solve
     return coupling

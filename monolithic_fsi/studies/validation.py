@@ -1,8 +1,9 @@
 """The paper's validation protocol (Chouly et al. 2009, 2.4 and Table 1) and the rows of its table.
 
 For each P_ext in {100, 200, 300, 500, 700} Pa the inlet pressure Pe is ramped from 0 to each
-Pe_max in {200, 400, 600, 800} Pa with the scene's scheme (the paper's segregated st = 8,
-it = 6) and the scene's outlet law Ps(Pe); a finer ramp (25 Pa steps, same scheme) locates the
+Pe_max in {200, 400, 600, 800} Pa with the paper's segregated scheme (st = 8, it = 6: the
+scene's loading.steps and coupling.iterations; ``Options.scheme`` names another method) and the
+scene's outlet law Ps(Pe); a finer ramp (25 Pa steps, same scheme) locates the
 maximal closure. The quantities: P_c^0(Pe), P_c^16(Pe), A_c(Pe), the flux Q, Delta A_c^max =
 A_c(0) - min A_c, the Pe of maximal closure, the closure ratio Delta A_c^max / A_c(0).
 
@@ -131,12 +132,18 @@ class Curve:
                 "wall_time_s": self.wall_time_s}
 
 
+PAPER_SCHEME = "segregated"
+
+
 @dataclass
 class Options:
     p_exts: tuple = P_EXTS
     pe_maxs: tuple = PE_MAXS
     fine_step: float = 25.0  # Pa, the ramp that locates the maximal closure
     snes_method: str = "anderson"
+    # the scheme of the protocol: the paper's segregated scheme (st load steps, it iterations:
+    # the scene's loading.steps and coupling.iterations), whatever the scene's default method is
+    scheme: str = PAPER_SCHEME
     crosscheck_p_exts: tuple = P_EXTS
     slice_counts: tuple = (5, 10)
     measured: dict = field(default_factory=dict)  # P_ext -> path of a measured-curve CSV
@@ -201,7 +208,7 @@ def run_validation(scene, options: Options, progress=lambda m: None, overrides=(
     t_all = time.perf_counter() if t_start is None else t_start
     measured = check_options(scene, options)
     st = scene.loading.steps
-    base = scene.coupling
+    base = method_settings(scene, options.scheme)
     models = build(scene)
     t_build = models.build_time_s
     progress(f"built {scene.geometry.slices}-slice problem ({scene.wall.element} wall, {scene.flow.nx} x "
@@ -335,7 +342,7 @@ def table_rows(v: Validation, paper: dict, text: dict | None = None) -> list[Row
     A = "(a) P_c^0"
     exp = paper_row(A, "P_c0_exp_at_Pe_max", "P_c,exp^0(Pe_max)", "Pa", "paper, measured", "{:.0f}")
     num = paper_row(A, "P_c0_num_at_Pe_max", "P_c,num^0(Pe_max)", "Pa", "paper, simulated", "{:.0f}")
-    me = add(A, f"P_c^0(Pe_max = {PE_MAX_ROW_A:g} Pa)", "Pa", f"this code ({v.scene.coupling.method} st = {st})",
+    me = add(A, f"P_c^0(Pe_max = {PE_MAX_ROW_A:g} Pa)", "Pa", f"this code ({v.options.scheme} st = {st})",
              {P: float(c.P_c0[-1]) for P, c in ours.items()}, fmt="{:.0f}")
     rel_row(A, "this code vs paper measured", me, exp)
     rel_row(A, "this code vs paper simulated", me, num)
