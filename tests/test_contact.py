@@ -253,7 +253,7 @@ def test_bad_settings_are_input_errors_naming_the_key_and_range(values, message)
 
 
 def test_bad_solver_and_petsc_options_are_input_errors():
-    with pytest.raises(InputError, match=r"wall\.contact = 'simplex': unknown; allowed values are 'active_set', 'vi'"):
+    with pytest.raises(InputError, match=r"wall\.contact_solver = 'simplex': unknown; allowed values are 'active_set', 'vi'"):
         contact_solver("simplex")
     with pytest.raises(InputError, match=r"snes_type = 'newtonls' is not a VI solver"):
         contact_solver("vi", contact_petsc_options={"snes_type": "newtonls"})
@@ -286,7 +286,7 @@ def replica():
     from monolithic_fsi.case.build import build
     from monolithic_fsi.scene import load_scene
 
-    models = build(load_scene(None, ["wall.n_circ=8", "wall.n_axial=6"]))
+    models = build(load_scene(None, ["wall.n_circ=8", "wall.n_axial=6", "wall.contact='none'"]))
     yield models.wall
     models.wall.close()
 

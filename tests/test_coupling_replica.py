@@ -15,7 +15,6 @@ import pytest
 from monolithic_fsi.commands import main
 from monolithic_fsi.case.build import build
 from monolithic_fsi.studies.compare import compare_methods
-from monolithic_fsi.foundation.errors import SolverError
 from monolithic_fsi.case.simulation import run_scene
 from monolithic_fsi.scene import load_scene
 
@@ -114,8 +113,9 @@ def test_on_a_soft_replica_picard_fails_where_anderson_converges():
     # reach cv in the paper's it = 6 passes. The paper's scheme accepts its steps at the cap, their
     # error bounded by what the reported residual of the accepted state allows,
     # |dA_c| <= W (max|R| + cv) / (1 - rho), and above what a converged step allows; SNES
-    # nrichardson (Picard without the cap) lands at load step 3 on a constriction whose flow RNSP
-    # cannot solve; PETSc's Anderson converges at every load step. The paper's scheme may meet such
+    # nrichardson (Picard without the cap) converges, in more passes than six (it met a
+    # constriction RNSP could not solve at load step 3 before the RNSP fallback's fail-fast and the
+    # closed slices); PETSc's Anderson converges at every load step. The paper's scheme may meet such
     # a constriction too within its six passes (round-off decides: it did on one machine at load
     # step 3), so it runs with the default load-step cuts; the bound holds for every accepted state.
     from dataclasses import replace
@@ -123,13 +123,13 @@ def test_on_a_soft_replica_picard_fails_where_anderson_converges():
     from monolithic_fsi.coupling.ramp import solve_ramp
     from monolithic_fsi.case.simulation import solve
 
-    scene = load_scene(None, ["wall.E=5e5", "coupling.max_cuts=0"])
+    scene = load_scene(None, ["wall.E=5e5", "coupling.max_cuts=0", "wall.contact='none'"])  # (no obstacle)
     models = build(scene)
     rho, W, cv = 0.67, scene.geometry.duct_width, scene.coupling.cv
-    with pytest.raises(SolverError) as err:
-        solve_ramp(models.problem.fresh(), scene.load_steps(), replace(scene.coupling, method="nrichardson"))
-    assert "load step 3" in str(err.value) and err.value.reason and err.value.history
-    assert len(err.value.partial) == 2
+    # SNES nrichardson (Picard without the cap) needs more passes than the paper's six at some step
+    picard = solve_ramp(models.problem.fresh(), scene.load_steps(), replace(scene.coupling, method="nrichardson"))
+    assert all(r.outcome.converged for r in picard)
+    assert max(r.outcome.iterations for r in picard) > scene.coupling.iterations
     ref = solve(replace(models, problem=models.problem.fresh()), coupling=replace(scene.coupling, method="anderson"))
     assert all(s.converged and s.load_cuts == 0 for s in ref.steps)
     seg = solve(replace(models, problem=models.problem.fresh()),

@@ -331,12 +331,17 @@ def finite_models():
 
 def test_linear_walls_displacement_is_rest_plus_response_bit_for_bit():
     from monolithic_fsi.wall.fe import FEWall
+    from monolithic_fsi.wall.plate import PlateFEWall
 
-    models = build(load_scene(None, COUPLED))
+    models = build(load_scene(None, COUPLED + ["wall.contact='none'"]))
     wall = models.wall
     assert type(wall) is FEWall
     p = np.random.default_rng(1).uniform(-300, 300, wall.pressure_shape)
     assert np.array_equal(wall.displacement(300.0, p), wall.rest(300.0) + wall.response(p))
+    # on the plate (the default) but off it at this load: the free wall's numbers, bit for bit
+    plate = build(load_scene(None, COUPLED)).wall
+    assert type(plate) is PlateFEWall and not plate.contact_state(300.0, p).closed
+    assert np.array_equal(plate.displacement(300.0, p), wall.displacement(300.0, p))
 
 
 def test_finite_wall_rest_response_and_tangent(finite_models):

@@ -11,7 +11,8 @@ from monolithic_fsi.foundation.errors import InputError
 from monolithic_fsi.case.simulation import solve
 from monolithic_fsi.scene import load_scene
 
-CHEAP = ['wall.kinematics="finite"', "flow.model='bernoulli_poiseuille'", "flow.nx=80", "wall.n_circ=10",
+CHEAP = ['wall.kinematics="finite"', "wall.contact='none'", "flow.model='bernoulli_poiseuille'", "flow.nx=80",
+         "wall.n_circ=10",
          "wall.n_axial=6", "loading.P_ext=300.0", "loading.steps=4", "loading.Pe_max=400.0"]
 NEWTON = ["coupling.method='monolithic'", "coupling.inner='newton'", "coupling.jacobian='none'"]
 

@@ -122,6 +122,9 @@ def _c(overrides, expect, fast=(), reference="anderson", ref_factor=REF_FACTOR):
 
 DNC = "did not converge"
 CLOSED = "gap closed"
+# the cases that close the gap are those of the wall without an obstacle, whose closing state is a
+# failed step (the wall on the plate makes it a result: tests/test_closure.py, docs/closure.md)
+NO_CONTACT = "wall.contact='none'"
 CASES: dict[str, Case] = {
     "Pe = 0 exactly (1 step)": _c(["loading.Pe_max=0", "loading.steps=1"], OK, ("segregated", "iqnils")),
     "Pe = 0 exactly (ramp of 3 equal steps)": _c(["loading.Pe_max=0", "loading.steps=3"], OK, ("iqnils",)),
@@ -145,10 +148,10 @@ CASES: dict[str, Case] = {
             "iqnils": Sensitive(4), "anderson": Sensitive(4), "monolithic": Sensitive(4)}),
     "P_ext = 0": _c(["loading.P_ext=0"], OK),
     "P_ext = 1000 Pa": _c(["loading.P_ext=1000"], OK, ("iqnils",)),
-    "h_c0 = 0.1 mm (P_ext = 300)": _c(["geometry.h_c0=1e-4"], CLOSED_AT_REST, ("iqnils",)),
+    "h_c0 = 0.1 mm (P_ext = 300)": _c(["geometry.h_c0=1e-4", NO_CONTACT], CLOSED_AT_REST, ("iqnils",)),
     "h_c0 = 0.1 mm, P_ext = 0": _c(["geometry.h_c0=1e-4", "loading.P_ext=0"], {
         "*": OK, "nrichardson": Stops(2, DNC, "DIVERGED_MAX_IT")}),
-    "E = 0.1 x default": _c(["wall.E=1.68e5"], CLOSED_AT_REST, ("iqnils",)),
+    "E = 0.1 x default": _c(["wall.E=1.68e5", NO_CONTACT], CLOSED_AT_REST, ("iqnils",)),
     "E = 0.1 x default, P_ext = 0": _c(["wall.E=1.68e5", "loading.P_ext=0"], {
         "*": OK, "qn": Stops(2, DNC, "DIVERGED_MAX_IT"), "newtonls": Stops((2, 4), DNC, "DIVERGED_LINE_SEARCH")}),
     "E = 10 x default": _c(["wall.E=1.68e7"], OK, ("iqnils",)),
@@ -156,15 +159,16 @@ CASES: dict[str, Case] = {
     "nu = 0.4999, hex1 (locking)": _c(["wall.nu=0.4999", "wall.element='hex1'"], OK),
     "nu = 0.5 exactly, q2q1": _c(["wall.nu=0.5"], OK),
     "closed at rest (E/4, P_ext = 700)": _c(
-        ["wall.E=4.2e5", "loading.P_ext=700", "loading.Pe_max=1500", "loading.steps=6"], CLOSED_AT_REST,
+        ["wall.E=4.2e5", "loading.P_ext=700", "loading.Pe_max=1500", "loading.steps=6", NO_CONTACT], CLOSED_AT_REST,
         ("segregated",)),
     "near closure under suction, Bernoulli-Poiseuille (E/2, Pe 0 to -1500, Ps = 0)": _c(
         [SUCTION_BP, "wall.E=8.4e5", "loading.outlet='constant'", "loading.Ps=0", "loading.Pe_max=-1500",
-         "loading.steps=6"], {
+         "loading.steps=6", NO_CONTACT], {
             "*": Stops(4, CLOSED, "gap closed"), "nrichardson": Stops(3, DNC, "DIVERGED_MAX_IT"),
             "qn": Stops(4, DNC, "DIVERGED_MAX_IT")}, ("iqnils",)),
     "near closure under suction, RNSP (E/2, Pe 0 to -1500, Ps = 0)": _c(
-        ["wall.E=8.4e5", "loading.outlet='constant'", "loading.Ps=0", "loading.Pe_max=-1500", "loading.steps=6"], {
+        ["wall.E=8.4e5", "loading.outlet='constant'", "loading.Ps=0", "loading.Pe_max=-1500", "loading.steps=6",
+         NO_CONTACT], {
             "*": Stops(4, CLOSED, "gap closed"), "nrichardson": Stops(3, CLOSED, "gap closed"),
             # qn: closed at step 3 on one machine, at step 4 on another (the same code): round-off
             "qn": Stops((3, 4), CLOSED, "gap closed"), "ngmres": Stops(4, (CLOSED, DNC))}),

@@ -91,7 +91,8 @@ def test_sweep_writes_table_plot_and_resumes(tmp_path, monkeypatch):
 
 
 def test_failed_and_skipped_variants_are_reported(tmp_path):
-    variants = [Variant("closes", "wall", ("wall.E=1e4", "loading.P_ext=1000", "coupling.max_cuts=0")),
+    variants = [Variant("closes", "wall", ("wall.E=1e4", "loading.P_ext=1000", "coupling.max_cuts=0",
+                                           "wall.contact='none'")),
                 Variant("big grid", "grid", ("flow.nx=2000", "flow.ny=1000"))]
     summary = make_sweep(tmp_path, variants, max_cells=1e5).run()
     rows = {r["label"]: r for r in summary["rows"]}

@@ -73,6 +73,11 @@ def _bad_inputs(tmp: Path):
         (["mesh", "-o", str(tmp / "a_dir" / "x.txt")], "-o"),
         (["mesh", "-o", str(tmp / "a_file" / "m.vtu")], "is not a directory"),
         (["tradeoff", "--quick", "--output-dir", str(tmp / "a_file")], "--output-dir"),
+        (["run", *out, "--set", "wall.contact_tol=-1e-9"], "wall.contact_tol"),
+        (["run", *out, "--set", "wall.contact='table'"], "wall.contact = 'table'"),
+        (["closure", "pcrit", *out, "--bracket", "3000:0"], "bracket"),
+        (["closure", "pcrit", *out, "--tol", "-1"], "tol"),
+        (["closure", "pcrit", *out, "--control", "E"], "control"),
     ]
 
 
@@ -222,7 +227,7 @@ def test_a_dynamic_run_that_stops_early_says_why_exits_3_and_writes_its_last_sta
     closes, as the steady solver stops (GapClosedError, exit 3), with the last state written."""
     argv = ["dynamic", "--set", 'flow.model="bernoulli_poiseuille"', "--set", "flow.nx=60", "--set", "wall.n_circ=6",
             "--set", "wall.n_axial=4", "--set", "loading.Pe_max=3000", "--set", "loading.P_ext=1500",
-            "--output-dir", str(tmp_path), "-q"]
+            "--set", "wall.contact='none'", "--output-dir", str(tmp_path), "-q"]  # (the wall without an obstacle)
     for key, value in dict(modes=3, ritz_loads=1, t_end=0.2, t_ramp=0.1, sample_dt=0.02, rtol=1e-4, zeta=0.5,
                            vtu_every=2).items():
         argv += ["--set", f"dynamics.{key}={value}"]

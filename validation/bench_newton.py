@@ -35,7 +35,8 @@ def main(p_exts) -> None:
         print("|---|---|---|---|---|---|---|---|")
         ref = None
         for name, ov in METHODS.items():
-            scene = load_scene(None, ['wall.kinematics="finite"', f"loading.P_ext={P!r}", f"coupling.cv={CV!r}"] + ov)
+            scene = load_scene(None, ['wall.kinematics="finite"', "wall.contact='none'", f"loading.P_ext={P!r}",
+                                      f"coupling.cv={CV!r}"] + ov)
             models = build(scene)
             wall = models.wall
             t0 = time.perf_counter()

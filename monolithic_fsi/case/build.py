@@ -74,8 +74,12 @@ def build(scene: Scene) -> Models:
     slices = make_slices(g.duct_width, g.slices)
     x = flow.stations(g.x_in, g.x_out)
     h0 = undeformed_gap(scene, x)
+    h_floor = H_FLOOR * float(h0.min())
+    if scene.flow.closed_gap <= h_floor:  # (before the wall is built: nothing computed)
+        raise InputError(f"flow.closed_gap = {scene.flow.closed_gap:g} m: must be above the coupling's numerical "
+                         f"floor {h_floor:.3g} m ({H_FLOOR:g} of the smallest undeformed gap)")
     wall = make_wall(scene, x, h0, slices)
-    problem = CoupledProblem(flow, wall, h_floor=H_FLOOR * float(h0.min()))
+    problem = CoupledProblem(flow, wall, h_floor=h_floor, closed_gap=scene.flow.closed_gap)
     return Models(scene, flow, slices, wall, problem, time.perf_counter() - t0)
 
 

@@ -23,11 +23,11 @@ from contextlib import contextmanager
 from typing import NoReturn
 
 from ..foundation.errors import InputError, IntegrityWarning, SolverError, Terminated
-from . import cache, calibrate, compare, dynamics, mesh, run, scene, sweep, tradeoff, validate
+from . import cache, calibrate, closure, compare, dynamics, mesh, run, scene, sweep, tradeoff, validate
 
 EXIT_INPUT, EXIT_SOLVER, EXIT_SYSTEM, EXIT_INTERRUPTED = 2, 3, 4, 130
 EXIT_PIPE, EXIT_TERMINATED = 128 + 13, 128 + 15  # (128 + the signal: what a shell reports for SIGPIPE, SIGTERM)
-COMMANDS = (scene, run, compare, mesh, validate, tradeoff, sweep, calibrate, dynamics, cache)
+COMMANDS = (scene, run, compare, mesh, validate, tradeoff, sweep, calibrate, dynamics, cache, closure)
 # The module that registers a command whose start-up time matters: a command line naming it builds
 # the parser of that module alone (registering the others imports their studies for their
 # defaults: docs/speed.md). Only a hint: a command not listed here, or one its module no longer

@@ -52,11 +52,40 @@ def cmd_run(args, petsc_args) -> int:
     last = result.steps[-1]
     print(f"last step: Pe = {last.Pe:g} Pa, Q = {last.Q:.4e} m^3/s, P_c0 = {last.P_c0:.2f} Pa, "
           f"A_c = {last.A_c * 1e6:.3f} mm^2")
+    for line in closure_lines(result):
+        print(line)
     if bad and args.strict:
         raise SolverError(f"--strict: load steps {', '.join(str(i + 1) for i in bad)} of {len(result.steps)} did not "
                           f"meet the convergence criterion of {t.method} (cv = {scene.coupling.cv:g} m); the results "
                           "were written", reason="not converged")
     return 0
+
+
+def closure_lines(result) -> list[str]:
+    """What the run says of the duct closing (docs/outputs.md): where the wall first touches the plate
+    and where a slice first closes, in mm; nothing if it never does."""
+    c = result.closure
+    if c is None:
+        return []
+
+    def span(pair, what):
+        return f"{what} = {pair[0] * 1e3:.2f} to {pair[1] * 1e3:.2f} mm" if pair else ""
+
+    out = []
+    t, k = c["touch"], c["closed"]
+    if t is not None:
+        out.append(f"touches the plate at Pe = {t['Pe']:g} Pa (step {t['step']}, P_ext = {t['P_ext']:g} Pa): "
+                   f"contact over {span(t['contact_x'], 'x')}, {span(t['contact_z'], 'z')}")
+    if k is not None:
+        n = len(k["slices"])
+        out.append(f"closed at Pe = {k['Pe']:g} Pa (step {k['step']}): {'slice' if n == 1 else 'slices'} "
+                   f"{', '.join(str(i) for i in k['slices'])} (0-based) {'carries' if n == 1 else 'carry'} no flux, "
+                   f"closed over {span(k['closed_x'], 'x')}; Q = {k['Q']:.4e} m^3/s, A_c = {k['A_c'] * 1e6:.3f} mm^2")
+    r = c.get("reopened")
+    if r is not None:
+        out.append(f"open again at Pe = {r['Pe']:g} Pa (step {r['step']}): every slice carries flux, "
+                   f"Q = {r['Q']:.4e} m^3/s, A_c = {r['A_c'] * 1e6:.3f} mm^2")
+    return out
 
 
 def register(subparsers) -> None:

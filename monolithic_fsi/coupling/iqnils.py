@@ -16,7 +16,8 @@ where the map cannot be evaluated), the reused columns are dropped and the step 
 start as without reuse; and when a residual exceeds ``restart_factor`` times the smallest one of
 the step, every column is dropped and the iteration restarts with a relaxed Picard step from the
 best iterate. PETSc has no such reuse across solves; this small class is the reason the method
-exists here.
+exists here. A ``guard`` (criteria.StepGuard) stops a solve whose residual history diverges or
+stagnates, or that spends its march budget, before the iteration cap (its reason in ``stopped``).
 """
 from __future__ import annotations
 
@@ -25,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..foundation.errors import GapClosedError, SolverError
-from .criteria import ResidualTest
+from .criteria import DIVERGENCE_FACTOR, MARCH_BUDGET, STAGNATION_WINDOW, BudgetExhausted, ResidualTest, StepGuard
 from .problem import StepOutcome
 from .registry import INNER, InnerSolver, StepSolver, register
 
@@ -40,8 +41,10 @@ class IQNILS:
     """The quasi-Newton iteration on a map H, tested by ``test`` (a criteria.ResidualTest)."""
 
     def __init__(self, test: ResidualTest, max_it: int, reuse: int = 2, omega0: float = 0.5, max_columns: int = 60,
-                 filter_rtol: float = 1e-8, restart_factor: float = 10.0):
+                 filter_rtol: float = 1e-8, restart_factor: float = 10.0, guard: StepGuard | None = None):
         self.test, self.max_it, self.reuse = test, max_it, reuse
+        self.guard = guard
+        self.stopped = ""  # why the guard stopped the last solve ("" if it did not)
         self.restart_factor = restart_factor
         self.omega0, self.max_columns, self.filter_rtol = omega0, max_columns, filter_rtol
         self._past: list[_History] = []  # the histories of the previous load steps
@@ -72,18 +75,20 @@ class IQNILS:
         """Iterate from x0. ``H(x)`` returns the map's value, or (value, max |R|) when the
         convergence test is on another residual than H(x) - x (a preconditioned map). Returns
         (x, r, converged, k, history) with x the last evaluated iterate and r = H(x) - x;
-        afterwards ``dropped`` says whether the reused columns were dropped (``_drop_reused``)."""
+        afterwards ``dropped`` says whether the reused columns were dropped (``_drop_reused``) and
+        ``stopped`` why the guard stopped the solve before its cap ("" if it did not)."""
         current = _History()
         x = x0.copy()
         history: list[float] = []
         x_prev_t = r_prev = start = None
         best = (np.inf, x, None)  # (max |r|, iterate, residual)
         reused, self.dropped = bool(self._past), False  # with reuse the first update is the old model's
+        self.stopped = ""
         for k in range(self.max_it + 1):
             try:
                 x, xt = self._evaluate(H, x, best[1] if best[2] is not None else None)
             except SolverError as exc:
-                if isinstance(exc, GapClosedError) or not (k == 1 and reused):
+                if isinstance(exc, (GapClosedError, BudgetExhausted)) or not (k == 1 and reused):
                     raise
                 # the reused model's first update led where the map cannot be evaluated
                 (x_prev_t, r_prev, x), current = self._drop_reused(start), _History()
@@ -94,6 +99,10 @@ class IQNILS:
             if self.test.met(history[-1], history[0]):
                 self._keep(current)
                 return x, r, True, k, history
+            self.stopped = self.guard.check(history) if self.guard is not None else ""
+            if self.stopped:
+                self._keep(current)
+                return x, r, False, k, history
             if k == self.max_it:
                 break
             if k == 1 and reused and not self.dropped and history[1] >= history[0]:
@@ -135,7 +144,7 @@ class IQNILS:
         for attempt in range(self.max_backtracks + 1):
             try:
                 return x, H(x)
-            except GapClosedError:
+            except (GapClosedError, BudgetExhausted):
                 raise
             except SolverError:
                 if x_best is None or attempt == self.max_backtracks:
@@ -170,30 +179,41 @@ class NestedIQNILS(StepSolver):
         max_iterations: int = 50
         reuse: int = 1
         jacobian: str = "none"
+        divergence_factor: float = DIVERGENCE_FACTOR
+        stagnation_window: int = STAGNATION_WINDOW
+        march_budget: int = MARCH_BUDGET
 
-    def __init__(self, settings):
+    def __init__(self, settings, guard: StepGuard | None = None):
+        """``guard``: a StepGuard that its owner begins (the monolithic method's nested solve
+        spends the monolithic step's budget); by default the solver's own, of its settings,
+        begun at every step."""
         from .model_jacobian import make_preconditioner
 
         super().__init__(settings)
         self.pre = make_preconditioner(settings.jacobian)
+        self.guard, self._begins_guard = (guard, False) if guard is not None else (StepGuard.of(settings), True)
         self.qn = IQNILS(ResidualTest(settings.cv), settings.max_iterations, reuse=settings.reuse,
-                         omega0=1.0 if self.pre is not None else 0.5)
+                         omega0=1.0 if self.pre is not None else 0.5, guard=self.guard)
 
     def solve_step(self, problem, step, d0: np.ndarray) -> StepOutcome:
         flows = {}
         if self.pre is not None:
             self.pre.start(problem, step)
+        if self._begins_guard:
+            self.guard.begin(problem)
 
         def H(d):
             g = problem.G(d, step)
             flows[d.tobytes()] = problem.last_flow
+            self.guard.spend()
             if self.pre is None:
                 return g
             R = d - g  # the model-Newton map d - J^-1 R, tested on max |R|
             return d - self.pre.apply(d, R, problem.last_flow), float(np.max(np.abs(R)))
 
         d, r, ok, k, hist = self.qn.solve(H, d0)
-        reason = f"{self.qn.test.describe()} after {k} iterations" if ok else f"iteration cap {k} reached"
+        reason = f"{self.qn.test.describe()} after {k} iterations" if ok else \
+            self.qn.stopped or f"iteration cap {k} reached"
         reason += self.qn.describe_drop()
         return StepOutcome(d=d, flow=flows[d.tobytes()], converged=ok, reason=reason, iterations=k,
                            residual=hist[-1], history=hist)
@@ -206,14 +226,15 @@ class IQNInner(InnerSolver):
         super().__init__(mono=mono, settings=settings, method=method, options=options)
         # with a model Jacobian the map is Newton-like: its first step is taken whole
         self.iqn = IQNILS(mono.test, mono.budget, reuse=settings.reuse,
-                          omega0=1.0 if settings.jacobian != "none" else 0.5)
+                          omega0=1.0 if settings.jacobian != "none" else 0.5, guard=mono.guard)
 
     def solve_step(self, problem, step, d0):
         system = self.mono.flux_system(problem, step, d0)
         X, r, ok, k, hist = self.iqn.solve(system.map(), system.X0)
         flow = system.flows[X.tobytes()]
         self.mono.accepted(problem, step, X[:system.n], flow.q, ok)
-        reason = f"{self.mono.test.describe()} after {k} iterations" if ok else f"iteration cap {k} reached"
+        reason = f"{self.mono.test.describe()} after {k} iterations" if ok else \
+            self.iqn.stopped or f"iteration cap {k} reached"
         reason += self.iqn.describe_drop()
         return StepOutcome(d=X[:system.n], flow=flow, converged=ok, reason=reason, iterations=k,
                            residual=hist[-1], history=hist)

@@ -33,7 +33,9 @@ model Jacobian (model_jacobian.py; the flux then follows the geometry through th
 The accepted flow reports p* and q + dq (the flux correction applied to first order); its shear
 stresses and separation points are those of the march at q. A step without a drop is solved
 exactly with no march; a step that breaks down (no flow for an iterate's fluxes) or needs more
-than MONOLITHIC_BUDGET iterations is solved again, nested, by IQN-ILS.
+than MONOLITHIC_BUDGET iterations (or whose residual history the guard stops: diverged,
+stagnated) is solved again, nested, by IQN-ILS. The march budget (criteria.MarchBudget) is the
+step's, the nested solve included: once spent, the step is given up.
 """
 from __future__ import annotations
 
@@ -45,7 +47,7 @@ from ..foundation.errors import GapClosedError, SolverError
 from ..fluid.base import FlowSolution
 from ..fluid.recovery import recovery_flow
 from ..wall.capabilities import NewtonSystemWall
-from .criteria import ResidualTest
+from .criteria import DIVERGENCE_FACTOR, MARCH_BUDGET, STAGNATION_WINDOW, BudgetExhausted, ResidualTest, StepGuard
 from .iqnils import NestedIQNILS
 from .model_jacobian import make_preconditioner
 from .problem import CoupledProblem, LoadStep, StepOutcome
@@ -121,6 +123,9 @@ class MonolithicSolver(StepSolver):
         reuse: int = 1
         jacobian: str = "none"
         petsc_options: dict = field(default_factory=dict)
+        divergence_factor: float = DIVERGENCE_FACTOR
+        stagnation_window: int = STAGNATION_WINDOW
+        march_budget: int = MARCH_BUDGET
 
     def __init__(self, settings):
         super().__init__(settings)
@@ -129,6 +134,7 @@ class MonolithicSolver(StepSolver):
         self.cv, self.max_it = settings.cv, settings.max_iterations
         self.test = ResidualTest(settings.cv)
         self.budget = min(self.max_it, MONOLITHIC_BUDGET)
+        self.guard = StepGuard.of(settings)  # the inner solvers' and the nested solve's, begun per step
         # an inner solver by name; a SNES type that is not a registered method (-snes_type) is a SNES
         build = INNER[method].factory if method in INNER else SnesInner
         self.inner: InnerSolver = build(mono=self, settings=settings, method=method, options=options)
@@ -216,6 +222,7 @@ class MonolithicSolver(StepSolver):
             self._prev = None  # a new problem: the last state is not this one's
         if step.Pe == step.Ps:
             return self.no_flow_step(problem, step, d0)
+        self.guard.begin(problem)
         try:
             outcome = self.inner.solve_step(problem, step, d0)
             if outcome.converged:
@@ -223,6 +230,10 @@ class MonolithicSolver(StepSolver):
             why = outcome.reason
         except _Breakdown as exc:
             outcome, why = None, str(exc)
+        exhausted = self.guard.exhausted()
+        if exhausted:  # nothing left for the nested solve
+            raise BudgetExhausted(f"monolithic: {why}; {exhausted}", reason=exhausted,
+                                  history=outcome.history if outcome is not None else [])
         # The nested solve from the step's start: slower per iteration, but its flux always meets
         # the drop (on a soft wall the monolithic system breaks down in the hardest steps, where
         # nested IQN-ILS converges: docs/coupling.md)
@@ -238,13 +249,13 @@ class MonolithicSolver(StepSolver):
     def _nested(self) -> NestedIQNILS:
         if self._nested_solver is None:
             self._nested_solver = NestedIQNILS(NestedIQNILS.Settings(cv=self.cv, max_iterations=self.max_it, reuse=1,
-                                                                     jacobian=self.jacobian))
+                                                                     jacobian=self.jacobian), guard=self.guard)
         return self._nested_solver
 
     def flux_system(self, problem: CoupledProblem, step: LoadStep, d0: np.ndarray) -> "FluxSystem":
         """The flux-augmented system of one load step from d0 (its first evaluation done)."""
         q0 = self.initial_fluxes(problem, step, d0)
-        base = problem.solve_flow_flux(d0, step, q0)  # also the first evaluation of the map
+        base = self.flow_at(problem, step, d0, q0)  # also the first evaluation of the map
         sens = measure_sensitivity(problem, step, d0, q0, base)
         c = -self.pressure_scale(problem) * sens.outlet  # m per (m^2/s)
         return FluxSystem(self, problem, step, d0.size, c, sens, np.concatenate([d0, q0 * c]), base)
@@ -274,6 +285,7 @@ class FluxSystem:
         key = X.tobytes()
         sol = self.marched.get(key) or self.mono.flow_at(problem, step, X[:n], X[n:] / c)
         problem.counters.G_calls += 1
+        self.mono.guard.spend()
         flow, dq = corrected_flow(sol, self.sens, step.Ps)
         for kept in (self.marched, self.flows):
             if len(kept) > 16:
@@ -315,7 +327,7 @@ class NewtonInner(InnerSolver):
 
     def __init__(self, *, mono, settings, method, options):
         super().__init__(mono=mono, settings=settings, method=method, options=options)
-        self.newton = WallFlowNewton(settings.cv, mono.budget, options)
+        self.newton = WallFlowNewton(settings.cv, mono.budget, options, guard=mono.guard)
 
     def start(self, problem) -> None:
         WallFlowNewton.check_wall(problem)

@@ -30,7 +30,9 @@ below cv / 10; then the accepted state is judged by the residual of every method
 cv (one nested evaluation: the flux root find and a wall solve from the accepted state), so the
 step is accepted on the same test as the nested forms. A step that does not converge within the
 iteration budget, or breaks down (no flow for an iterate's fluxes, an inverted element, a linear
-solve that fails), is reported to the caller, which solves it nested.
+solve that fails), is reported to the caller, which solves it nested. The step's march budget
+(criteria.StepGuard, the monolithic step's) is checked at every flow solve: once it is spent the
+solve breaks down, and the convergence test stops with DIVERGED_FUNCTION_COUNT.
 
 The pieces: ``NewtonSystem`` (the residual F and the flow of an iterate, cached by X),
 ``MatrixFreeJacobian`` (the action of J and the Jacobian callback that moves it to an iterate),
@@ -47,6 +49,7 @@ import numpy as np
 from ..foundation.errors import GapClosedError, InputError, SolverError
 from ..foundation.petsc import OptionsManager, petsc, reason_name
 from ..wall.capabilities import NewtonSystemWall
+from .criteria import StepGuard
 from .problem import CoupledProblem, LoadStep, StepOutcome
 
 PREFIX = "fsi_newton_"
@@ -80,8 +83,9 @@ class NewtonSystem:
     iterate. ``failures``: the breakdowns met inside PETSc's callbacks, in the order met (PETSc
     reports them as its own error: the solve names the first)."""
 
-    def __init__(self, problem: CoupledProblem, step: LoadStep):
+    def __init__(self, problem: CoupledProblem, step: LoadStep, guard: StepGuard | None = None):
         self.problem, self.step, self.wall = problem, step, problem.wall
+        self.guard = guard or StepGuard()  # its march budget (begun by the caller)
         self.nw = self.wall.n_free
         self.c = self.wall.area_per_interface_node()  # m^2 per interface node
         self.stats = NewtonStats()
@@ -91,11 +95,15 @@ class NewtonSystem:
     def flow(self, x: np.ndarray, q: np.ndarray):
         """The flow of the fluxes q on the gap of the wall's unknowns x (one march per slice)."""
         try:
-            return self.problem.solve_flow_flux(self.wall.interface_of(x), self.step, q)
+            sol = self.problem.solve_flow_flux(self.wall.interface_of(x), self.step, q)
         except GapClosedError:
             raise
         except SolverError as exc:
             raise NewtonBreakdown(f"no flow for the iterate's fluxes ({exc})") from exc
+        spent = self.guard.exhausted()
+        if spent:
+            raise NewtonBreakdown(spent)
+        return sol
 
     def evaluate(self, X: np.ndarray):
         """(the flow of X, F(X)), kept for the last CACHED_EVALUATIONS iterates."""
@@ -220,6 +228,8 @@ class ConvergenceMonitor:
         mismatch = self.scale * float(np.max(np.abs(F[nw:] / system.c)))
         if max(step_d, mismatch) < INNER_TOLERANCE * self.cv:
             return reasons.CONVERGED_USER
+        if system.guard.exhausted():
+            return reasons.DIVERGED_FUNCTION_COUNT
         if it >= self.max_it:
             return reasons.DIVERGED_MAX_IT
         return reasons.ITERATING
@@ -229,8 +239,9 @@ class WallFlowNewton:
     """The Newton solve of one load step of the whole system (module docstring); ``options``: the
     PETSc options over our DEFAULTS, under the prefix ``fsi_newton_``."""
 
-    def __init__(self, cv: float, max_iterations: int, options: dict | None = None):
+    def __init__(self, cv: float, max_iterations: int, options: dict | None = None, guard: StepGuard | None = None):
         self.cv, self.max_it = float(cv), int(max_iterations)
+        self.guard = guard  # the step's march budget (begun by the caller), or None
         self.manager = OptionsManager({**DEFAULTS, **{k: str(v) for k, v in (options or {}).items()}}, PREFIX)
 
     @property
@@ -253,7 +264,7 @@ class WallFlowNewton:
         """(StepOutcome, NewtonStats) from the wall's last converged state and the fluxes q0;
         ``scale``: the wall's largest displacement per pascal (m/Pa). (None, stats) if Newton did
         not converge; NewtonBreakdown (or GapClosedError) if it broke down."""
-        system = NewtonSystem(problem, step)
+        system = NewtonSystem(problem, step, self.guard)
         X0 = np.concatenate([problem.wall.current_unknowns(), q0])
         Xs = self._snes_solve(system, X0, ConvergenceMonitor(system, self.cv, self.max_it, scale))
         if Xs is None:

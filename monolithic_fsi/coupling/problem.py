@@ -6,8 +6,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..fluid.base import FlowModel, FlowSolution
+from ..fluid.closure import closed_slices, solve_drop_closing
+from ..foundation.errors import SolverError
 from ..foundation.loading import LoadStep
 from ..wall.base import Wall, check_open
+from ..wall.capabilities import PlateContact
 
 __all__ = ["CoupledProblem", "Counters", "LoadStep", "StepOutcome"]
 
@@ -45,14 +48,20 @@ class CoupledProblem:
     the fluxes of the previous one (``flux_guess``), so consecutive calls with nearby d are cheap;
     a solver that knows better fluxes hands them over with ``remember_fluxes``. ``last_flow`` is
     the flow of the latest evaluation.
+
+    A slice whose narrowest gap is at or below ``closed_gap`` (m; None: no slice is ever closed)
+    carries no flux (fluid/closure.py). A wall that rests on the plate (PlateContact) makes closing
+    a state like any other; a wall that would cross it makes a state below the floor a closure
+    (GapClosedError, ``check_closure``).
     """
 
-    def __init__(self, flow: FlowModel, wall: Wall, h_floor: float | None = None):
+    def __init__(self, flow: FlowModel, wall: Wall, h_floor: float | None = None, closed_gap: float | None = None):
         self.flow, self.wall, self.x = flow, wall, wall.x
         # Inside an evaluation the gap is kept admissible: an iterate that would close the
         # channel is evaluated with h = max(h, h_floor), so every method can step back from it;
         # a converged state that needs the floor is a closure (check_closure).
         self.h_floor = h_floor
+        self.closed_gap = closed_gap
         self.counters = Counters()
         self._flux_guess: np.ndarray | None = None
         self.last_flow: FlowSolution | None = None
@@ -64,7 +73,7 @@ class CoupledProblem:
         that a method's cost and result do not depend on what was solved before it."""
         self.flow.reset_warm_start()
         self.wall.reset()
-        return CoupledProblem(self.flow, self.wall, h_floor=self.h_floor)
+        return CoupledProblem(self.flow, self.wall, h_floor=self.h_floor, closed_gap=self.closed_gap)
 
     @property
     def size(self) -> int:
@@ -102,15 +111,23 @@ class CoupledProblem:
     def solve_flow(self, d: np.ndarray, step: LoadStep) -> FlowSolution:
         """The flow of the imposed drop on the geometry of d (a flux root find per slice)."""
         h = self.admissible_gap(d)
-        sol = self.flow.solve_pressure_drop(self.x, h, step.Pe, step.Ps, q_guess=self._flux_guess)
+        if self.closed_gap is None:
+            sol = self.flow.solve_pressure_drop(self.x, h, step.Pe, step.Ps, q_guess=self._flux_guess)
+        else:
+            sol = solve_drop_closing(self.flow, self.x, h, step.Pe, step.Ps, self.closed_gap,
+                                     q_guess=self._flux_guess)
         self._flux_guess = sol.q.copy()
         self.counters.fluid_marches += sol.marches
         self.last_flow = sol
         return sol
 
     def solve_flow_flux(self, d: np.ndarray, step: LoadStep, q: np.ndarray) -> FlowSolution:
-        """The flow for given slice fluxes (no root find): the monolithic variant's evaluation."""
+        """The flow for given slice fluxes (no root find): the monolithic variant's evaluation. A
+        closed slice has no flux to impose: SolverError (the monolithic method solves that step
+        nested instead)."""
         h = self.admissible_gap(d)
+        if self.closed_gap is not None and closed_slices(h, self.closed_gap).any():
+            raise SolverError("a slice is closed: its flux is not an unknown", reason="slice closed")
         sol = self.flow.solve_flux(self.x, h, q, p_in=step.Pe)
         self.counters.fluid_marches += sol.marches
         self.last_flow = sol
@@ -126,7 +143,10 @@ class CoupledProblem:
         return d - self.G(d, step)
 
     def check_closure(self, d: np.ndarray) -> None:
-        """Raise GapClosedError when the accepted state ``d`` closes the channel."""
+        """Raise GapClosedError when the accepted state ``d`` closes the channel through the plate
+        (a wall that rests on the plate never does: its closed slices are a result)."""
+        if self.wall.has(PlateContact):
+            return
         floor = 0.0 if self.h_floor is None else self.h_floor
         h = self.wall.gap(d, check=False)
         if not np.all(h > floor):

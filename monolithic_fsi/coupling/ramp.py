@@ -3,10 +3,11 @@
 The ramp receives a built problem, its load steps and the coupling settings, and returns one
 record per load step; building the models, reading scenes and writing files belong to the layer
 above. A load step that fails (a method that does not converge, or a gap that closes inside an
-evaluation) is cut in half, up to ``max_cuts`` times, restarting from the last accepted state;
-if it still fails the ramp stops with a SolverError that names the load step, the method's reason
-(PETSc's converged reason for the SNES methods) and the residual history, and carries the records
-of the steps already solved (``partial``). The paper's segregated scheme is the exception: like
+evaluation; a step solver gives up early on a diverged or stagnated residual history or a spent
+march budget, criteria.StepGuard) is cut in half, up to ``max_cuts`` times, going on from the
+last sub-step it solved; if it still fails the ramp stops with a SolverError that names the load
+step, the method's reason (PETSc's converged reason for the SNES methods) and the residual
+history, and carries the records of the steps already solved (``partial``). The paper's segregated scheme is the exception: like
 the paper, it accepts a step after its ``it`` iterations whether or not max |delta d| < cv, and
 says so in the step's ``reason``. A problem without interface unknowns (a rigid wall) needs one
 flow solve per step, whatever the method.
@@ -87,34 +88,48 @@ def solve_predicted(problem, step: LoadStep, solver: StepSolver, history, pred: 
 
 def _solve_with_cuts(problem, target: LoadStep, Ps_from: float, solver, pred, history, max_cuts, accept_unconverged,
                      index, records):
-    """Solve one load step, halving the increment from the last accepted state when it fails."""
+    """Solve one load step, halving the increment from the last accepted state when it fails.
+
+    The sub-steps already solved are kept: after a failure at sub-step j of n, the increment is
+    halved and the ramp goes on from sub-step j - 1 (now 2 (j - 1) of 2 n), so that a cut spends
+    its solves where the step failed, not on solving again what it had solved. Every failure is
+    cut alike (not converged: the iteration cap, a diverged or stagnated history, a spent march
+    budget; or a closed gap): a smaller increment may converge. A failing load step thus costs at
+    most max_cuts + 1 failed solves and 2**max_cuts - 1 converged ones, each within the method's
+    iteration cap and march budget (measured: docs/coupling.md, "Failing fast")."""
     Pe_from = history[-1][0]
     cuts = 0
     failures: list[str] = []
+    closure: GapClosedError | None = None  # the last closure met, which names the step's failure
+    n_sub, done = 1, 0  # sub-steps from Pe_from to target.Pe, and how many of them are solved
+    sub_hist = list(history)
     while True:
-        # sub-steps from Pe_from to target.Pe, 2**cuts of them
-        n_sub = 2**cuts
-        sub_hist = list(history)
         try:
-            for j in range(1, n_sub + 1):
-                Pe_j = Pe_from + (target.Pe - Pe_from) * j / n_sub
+            for j in range(done + 1, n_sub + 1):
                 t = j / n_sub
-                sub = target if j == n_sub else LoadStep(Pe=Pe_j, Ps=Ps_from + t * (target.Ps - Ps_from),
-                                                          P_ext=target.P_ext)
+                sub = target if j == n_sub else LoadStep(Pe=Pe_from + (target.Pe - Pe_from) * t,
+                                                          Ps=Ps_from + t * (target.Ps - Ps_from), P_ext=target.P_ext)
                 outcome = solve_predicted(problem, sub, solver, sub_hist, pred)
                 problem.check_closure(outcome.d)
                 if not outcome.converged and not accept_unconverged:
                     raise SolverError(outcome.reason, reason=outcome.reason, history=outcome.history)
                 sub_hist.append((sub.Pe, outcome.d))
+                done = j
             return outcome, cuts
         except SolverError as exc:  # GapClosedError is a SolverError too
+            at = f" at sub-step {done + 1}" if n_sub > 1 else ""
             failures.append(f"{'closure' if isinstance(exc, GapClosedError) else 'no convergence'} with "
-                            f"{n_sub} sub-step(s): {exc}")
+                            f"{n_sub} sub-step(s){at}: {exc}")
+            closure = exc if isinstance(exc, GapClosedError) else closure
             if cuts >= max_cuts or target.Pe == Pe_from:  # (no increment left to cut)
-                label = "gap closed" if isinstance(exc, GapClosedError) else "did not converge"
+                # a closure met on the way names the failure: a smaller increment that then does not
+                # converge, near the closed state, has not shown the gap open
+                cause = closure or exc
+                label = "gap closed" if closure is not None else "did not converge"
                 raise SolverError(
                     f"load step {index + 1} (Pe = {target.Pe:g} Pa) {label} after {cuts} cut(s) of the load "
                     f"step; " + " | ".join(failures),
-                    reason=getattr(exc, "reason", "") or str(exc), history=getattr(exc, "history", []),
+                    reason=getattr(cause, "reason", "") or str(cause), history=getattr(cause, "history", []),
                     partial=records) from exc
             cuts += 1
+            n_sub, done = 2 * n_sub, 2 * done

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 from ..foundation.params import param
 from ..foundation.registry import compose_section
+from .criteria import DIVERGENCE_FACTOR, DIVERGENCE_RUN, MARCH_BUDGET, STAGNATION_RATIO, STAGNATION_WINDOW
 from .predictors import PREDICTORS
 from .registry import INNER, JACOBIANS, METHODS
 
@@ -42,11 +43,29 @@ class CouplingCommon:
     max_cuts: int = param(3, "halvings of a load step that fails (not converged or the gap closes) before "
                           "the run stops with an error; the segregated scheme accepts its it iterations as "
                           "the paper does", lo=0, hi=20)
+    march_budget: int = param(MARCH_BUDGET, "fluid marches per slice that one solve of a load step (or of one of "
+                              "its halves) may spend before it is given up as not converged, its reason 'march "
+                              "budget ... reached' (the ramp still halves it); every method, the paper's scheme "
+                              "too (0 = no budget)", lo=0, hi=10**7,
+                              source="measured: a converging solve spent at most 498 per slice (ngmres; newtonls "
+                                     "420, iqnils 121) on the stability cases, docs/coupling.md (Failing fast)")
 
 
 CATALOGUE = {
     "relaxation": param(1.0, "under-relaxation of the segregated update (1 = none)", lo=0, hi=1, lo_open=True),
     "max_iterations": param(50, "iteration cap per load step of every method but segregated", lo=1, hi=100000),
+    "divergence_factor": param(DIVERGENCE_FACTOR, f"every method but segregated: a load step whose max abs(R) is "
+                               f"above this multiple of its first on {DIVERGENCE_RUN} iterations in a row (or is not "
+                               "finite) is stopped as diverged (0 = never)", lo=0,
+                               source="measured: a converging step rose above 10 x its first on one iteration at "
+                                      "most (IQN-ILS restarts), failing ones on up to 55 in a row, docs/coupling.md "
+                                      "(Failing fast)"),
+    "stagnation_window": param(STAGNATION_WINDOW, "every method but segregated: a load step whose smallest max "
+                               f"abs(R) of the last this many iterations is not below {STAGNATION_RATIO:g} of the "
+                               "smallest before them is stopped as stagnated (0 = never)", lo=0, hi=100000,
+                               source="measured: the longest plateau of a converging IQN-ILS step was 19 iterations "
+                                      "on the stability cases (qn's up to 48, at its cap), docs/coupling.md "
+                                      "(Failing fast)"),
     "reuse": param(1, "iqnils: load steps whose secant information is kept for the next step (0 = none)",
                    lo=0, hi=50),
     "inner": param("iqnils", "monolithic: solver of the flux-augmented system (INNER): iqnils or a SNES type; newton: "

@@ -15,6 +15,12 @@ report a small norm of its own while the true residual is still large); its tole
 ``-snes_atol`` (default: coupling.cv), ``-snes_rtol`` (default 0, relative to the first residual
 of the step), ``-snes_max_it`` (default: coupling.max_iterations) and
 ``-snes_divergence_tolerance``. PETSc's converged reason is reported for every load step.
+The guard of a step (criteria.StepGuard) acts inside the same test: a residual history that
+diverges (coupling.divergence_factor) stops the SNES with DIVERGED_DTOL, one that stagnates
+(coupling.stagnation_window) with DIVERGED_USER, and a spent march budget with
+DIVERGED_FUNCTION_COUNT, each with our reason beside PETSc's; the budget is also checked at every
+evaluation (a Newton-Krylov iteration evaluates many times), where it ends the solve at once
+(BudgetExhausted, with the history).
 """
 from __future__ import annotations
 
@@ -24,7 +30,7 @@ import numpy as np
 
 from ..foundation.errors import InputError, SolverError
 from ..foundation.petsc import OptionsManager, petsc, reason_name
-from .criteria import ResidualTest
+from .criteria import DIVERGENCE_FACTOR, MARCH_BUDGET, STAGNATION_WINDOW, ResidualTest, StepGuard
 from .problem import StepOutcome
 from .registry import InnerSolver, StepSolver, register
 
@@ -59,6 +65,7 @@ class SNESRun:
     r: np.ndarray  # our own residual at x
     extra: object  # what the residual function attached to its last evaluation at x
     rmax: float  # max |R| at x, the quantity of the convergence test
+    stopped: str = ""  # why the guard stopped the solve ("" if it did not)
 
 
 @dataclass
@@ -68,7 +75,8 @@ class PetscSolver:
     ``solve(residual_fn, x0)`` solves residual_fn(x) = 0. ``residual_fn(x)`` returns (r, extra),
     or (r, extra, rmax) when the convergence test is on another residual than r (a preconditioned
     residual r = J^-1 R, tested on max |R| = rmax). Exceptions raised inside it (a closed gap, a
-    flow solver failure) come out of ``solve`` unchanged.
+    flow solver failure) come out of ``solve`` unchanged. ``guard``: the StepGuard of the step
+    (begun by the caller), asked in the convergence test and after every evaluation.
     """
 
     method: str
@@ -76,6 +84,7 @@ class PetscSolver:
     options: dict[str, str]
     atol: float
     max_it: int
+    guard: StepGuard = field(default_factory=StepGuard)
     test: ResidualTest = field(init=False)
 
     def __post_init__(self):
@@ -124,6 +133,7 @@ class PetscSolver:
             self._evaluated.clear()
         self._evaluated[x.tobytes()] = (r, extra, rmax)
         F.setArray(r)
+        self.guard.spend()  # a spent budget ends the solve (BudgetExhausted comes out of solve)
 
     def _converged(self, snes, it, norms):
         PETSc = petsc()
@@ -138,6 +148,11 @@ class PetscSolver:
             return PETSc.SNES.ConvergedReason.CONVERGED_FNORM_ABS
         if self.divtol > 0 and rmax > self.divtol * max(history[0], self.test.atol):
             return PETSc.SNES.ConvergedReason.DIVERGED_DTOL
+        self._stopped = self.guard.check(history)
+        if self._stopped:
+            reasons = PETSc.SNES.ConvergedReason
+            return (reasons.DIVERGED_FUNCTION_COUNT if self.guard.exhausted() else
+                    reasons.DIVERGED_DTOL if self._stopped.startswith("diverged") else reasons.DIVERGED_USER)
         return PETSc.SNES.ConvergedReason.ITERATING
 
     # -- solves -------------------------------------------------------------------------------
@@ -146,6 +161,8 @@ class PetscSolver:
         self._residual_fn = residual_fn
         self._evaluated: dict[bytes, tuple[np.ndarray, object, float]] = {}
         self._history: list[float] = []
+        self._stopped = ""
+        self.guard.history = self._history  # the history the budget's error carries
         try:
             with self.manager.inserted():
                 if self._solves and self.method not in NEWTON_TYPES:
@@ -171,7 +188,7 @@ class PetscSolver:
         r, extra, rmax = self._evaluated[x.tobytes()] if x.tobytes() in self._evaluated else \
             _with_norm(residual_fn(x))
         return SNESRun(x=x, code=code, iterations=iterations, history=list(self._history), r=r, extra=extra,
-                       rmax=rmax)
+                       rmax=rmax, stopped=self._stopped if code < 0 else "")
 
     def _destroy_objects(self) -> None:
         for obj in ("snes", "_X", "_F"):
@@ -250,6 +267,8 @@ def outcome_of(run: SNESRun, d: np.ndarray, flow, test: ResidualTest) -> StepOut
     rmax = run.rmax
     ok = run.code > 0 and test.met(rmax, run.history[0] if run.history else None)
     reason = reason_name(run.code)
+    if run.stopped:
+        reason += f" ({run.stopped})"
     if run.code > 0 and not ok:
         reason += f" (rejected: own residual max|R| = {rmax:.3e} m, not {test.describe()})"
     return StepOutcome(d=d, flow=flow, converged=ok, reason=reason, iterations=run.iterations, residual=rmax,
@@ -272,12 +291,16 @@ class SNESFixedPoint(StepSolver):
         max_iterations: int = 50
         jacobian: str = "none"
         petsc_options: dict = field(default_factory=dict)
+        divergence_factor: float = DIVERGENCE_FACTOR
+        stagnation_window: int = STAGNATION_WINDOW
+        march_budget: int = MARCH_BUDGET
 
     def __init__(self, settings, snes_type: str):
         from .model_jacobian import make_preconditioner
 
         super().__init__(settings)
         self.snes_type = snes_type
+        self.guard = StepGuard.of(settings)
         self.options = merged_options(snes_type, settings.petsc_options)
         self.pre = make_preconditioner(settings.jacobian)
         self._solver: PetscSolver | None = None
@@ -291,11 +314,12 @@ class SNESFixedPoint(StepSolver):
 
     def start(self, problem) -> None:
         self._solver = PetscSolver(self.snes_type, problem.size, self.options, self.settings.cv,
-                                   self.settings.max_iterations)
+                                   self.settings.max_iterations, guard=self.guard)
 
     def solve_step(self, problem, step, d0: np.ndarray) -> StepOutcome:
         if self.pre is not None:
             self.pre.start(problem, step)
+        self.guard.begin(problem)
 
         def residual(d):
             R = problem.residual(d, step)
@@ -339,7 +363,8 @@ class SnesInner(InnerSolver):
     def solve_step(self, problem, step, d0):
         system = self.mono.flux_system(problem, step, d0)
         if self._snes is None:
-            self._snes = PetscSolver(self.method, system.X0.size, self.options, self.mono.cv, self.mono.budget)
+            self._snes = PetscSolver(self.method, system.X0.size, self.options, self.mono.cv, self.mono.budget,
+                                     guard=self.mono.guard)
         run = self._snes.solve(system.residual, system.X0)
         self.mono.accepted(problem, step, run.x[:system.n], run.extra.q, run.code > 0)
         return outcome_of(run, run.x[:system.n], run.extra, self._snes.test)

@@ -19,7 +19,7 @@ from ..coupling.ramp import solve_ramp
 from ..foundation.errors import InputError, SolverError
 from ..case.quantities import sensor_pressure, total_flux
 from ..scene import Dynamics, Scene, check_dynamics
-from ..wall.capabilities import FiniteElementWall, Prestressed
+from ..wall.capabilities import FiniteElementWall, PlateContact, Prestressed
 from ..wall.registry import wall_capabilities, wall_choices
 from .ida import integrate_second_order, resample
 from .modal import added_mass_matrix, added_mass_per_area, compute_modes, mass_matrix
@@ -83,6 +83,20 @@ def check_dynamics_wall(scene) -> None:
                          f"FiniteElementWall (its mass and stiffness); allowed: {providing}")
 
 
+def check_off_the_plate(wall, P_ext: float, p=None) -> None:
+    """The dynamics linearize a wall free of obstacles: a state resting on the plate (its contact
+    forces are a constraint the modes do not hold) is refused with where it touches (SolverError:
+    known only once the state is solved)."""
+    if not wall.has(PlateContact):
+        return
+    state = wall.contact_state(P_ext, p)
+    if state.closed:
+        r = state.region()
+        raise SolverError(f"the dynamics do not model the wall resting on the plate: at P_ext = {P_ext:g} Pa the "
+                          f"latex touches it over x = {r['x'][0] * 1e3:.2f} to {r['x'][1] * 1e3:.2f} mm ({r['points']} "
+                          "points); lower loading.P_ext", reason="wall on the plate")
+
+
 def is_prestressed(wall) -> bool:
     """Whether the wall's small motions are those of its tangent about a loaded state."""
     return wall.has(Prestressed)
@@ -96,6 +110,7 @@ def reduced_about(scene, dyn: Dynamics, inertia: WallInertia, state=None, p=None
     t0 = time.perf_counter()
     problem, wall = inertia.models.problem, inertia.models.wall
     P_ext = scene.loading.P_ext
+    check_off_the_plate(wall, P_ext, p)
     info = {"prestressed": is_prestressed(wall)}
     if is_prestressed(wall):
         state = wall.static_state(P_ext) if state is None else state

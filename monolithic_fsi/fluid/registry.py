@@ -28,6 +28,11 @@ class FlowCommon:
     rho: float = param(1.2, "air density", unit="kg/m^3", lo=0, lo_open=True, source="assumed: standard air")
     nu_air: float = param(1.5e-5, "air kinematic viscosity", unit="m^2/s", lo=0, lo_open=True,
                           source="assumed: standard air")
+    closed_gap: float = param(1e-5, "a slice whose narrowest gap is at or below this carries no flux (closed: the "
+                              "latex on the plate); above the coupling's numerical floor", unit="m", lo=0,
+                              lo_open=True, hi=1e-3,
+                              source="assumed: the lubrication flux of such a gap is below 1e-4 of the replica's "
+                                     "flow (docs/closure.md)")
 
 
 @FLOW_MODELS.register("rnsp", settings=RNSPSettings, doc="RNSP (paper eq. 2): boundary layers and separation")

@@ -14,7 +14,11 @@ are in docs/rnsp.md. Two solvers share the same discrete equations upstream of s
   unknown, so no outer root find is needed.
 * ``auto``: the march; a slice whose march fails (a station Newton that does not converge or
   turns non-finite) is marched again with a stronger cell-Peclet limiter (x0.5, x0.25), then
-  solved with the global Newton from the partial march.
+  solved with the global Newton from the partial march. Two bounds keep a failing fallback cheap:
+  a flux root find that failed from a start far from the lubrication flux (the warm start of
+  another geometry) is done again from it first (``_restart_cold``), and the global Newton of
+  the fallback gives up when it has not reduced its residual tenfold in its first iterations
+  (AUTO_GLOBAL_TRIAL).
 """
 from __future__ import annotations
 
@@ -32,6 +36,18 @@ from . import rnsp_kernel as K
 
 _SOLVERS = ("auto", "march", "global")
 AUTO_GLOBAL_MAX_POINTS = 200_000  # grid points beyond which 'auto' does not fall back to 'global'
+# A flux root find that fails from a start this far (a factor) from the lubrication flux is done
+# again from the lubrication flux before any fallback (RNSP._restart_cold). The lubrication flux
+# (Poiseuille and a Bernoulli jet loss at the throat) is within a factor 2 of the solution on the
+# replica's gaps; a start off by more comes from another geometry: measured, docs/coupling.md
+# ("Failing fast").
+COLD_RESTART_RATIO = 10.0
+# The automatic fallback's global Newton gives up when its |F| is not below AUTO_GLOBAL_TRIAL_FALL of
+# its start after AUTO_GLOBAL_TRIAL iterations: the fallbacks that converged were below 2e-3 of it
+# by then, those that went on to fail (their line search) above 0.3 (measured: docs/coupling.md,
+# "Failing fast"); 'global' chosen explicitly keeps its max_global_newton iterations.
+AUTO_GLOBAL_TRIAL = 5
+AUTO_GLOBAL_TRIAL_FALL = 0.1
 
 _PROFILES = ("poiseuille", "flat")
 
@@ -404,6 +420,10 @@ class RNSP(FlowModel):
             if small:
                 converged = True
                 break
+            if self.solver == "auto" and it == AUTO_GLOBAL_TRIAL and fn > AUTO_GLOBAL_TRIAL_FALL * hist[0]:
+                raise SolverError(f"RNSP global Newton (the automatic fallback): |F| = {fn:.3e} after {it} "
+                                  f"iterations, above {AUTO_GLOBAL_TRIAL_FALL:g} of its start ({hist[0]:.3e}): given "
+                                  "up", reason="global Newton stalled", history=hist)
         if not converged:
             raise SolverError(f"RNSP global Newton: no convergence in {self.max_global_newton} "
                               f"iterations (|F| = {fn:.3e})", reason="max iterations",
@@ -665,6 +685,8 @@ class RNSP(FlowModel):
         qa = np.zeros(ns)
         qg, beta0, key = self._drop_model_start(x, ns, dp, qg, user_guess)
         found = _RootFind(*self._root_find_fwd(x, h, dp, qg, beta0))
+        if self.solver != "global":
+            self._restart_cold(x, h, dp, qg, found)
         if self.warm_start:
             self._warm[key] = found.model
         info["root_iterations"] = found.iterations
@@ -676,6 +698,43 @@ class RNSP(FlowModel):
             marches += self._march_fields(x, h, qa, res, [k for k in range(ns) if k not in todo and k not in retried])
         marches += self._global_drop(x, h, dp, found, todo, res, qa, info, field)
         return res, qa, marches
+
+    def _restart_cold(self, x, h, dp, q0, found) -> None:
+        """The root find again, from the model's own start (the lubrication flux, no drop model),
+        for the slices whose root find from a start that differs from it by more than
+        COLD_RESTART_RATIO (a guess, the warm start) failed or did not converge; ``found`` takes its
+        results for them. A start from another geometry, such as
+        the flux of the previous coupling iterate on a throat that has since closed to the
+        coupling's floor, can exceed what the gap carries by orders of magnitude: the march fails
+        at its first flux, and the fallbacks that start from that failed march (the limiter, the
+        global Newton) fail too, at a cost of seconds, where the march from the lubrication flux
+        converges (measured: docs/coupling.md, "Failing fast")."""
+        bad = sorted(set(found.failed) | set(found.not_converged))
+        if not bad:
+            return
+        cold = self._lubrication_q(x, h[bad], dp)
+        redo = [k for k, qc in zip(bad, cold) if not 1.0 / COLD_RESTART_RATIO < q0[k] / qc < COLD_RESTART_RATIO]
+        if not redo:
+            return
+        sub = np.array(redo)
+        q2, best2, marches, iters, failed2, nc2, (hq2, hd2), (al2, be2) = self._root_find_fwd(
+            x, h[sub], dp, self._lubrication_q(x, h[sub], dp))
+        found.marches += marches
+        found.iterations += iters
+        for b_i, k in enumerate(sub):
+            found.q[k] = q2[b_i]
+            found.failed.pop(k, None)
+            if k in found.not_converged:
+                found.not_converged.remove(k)
+            if b_i in failed2:
+                found.failed[k] = failed2[b_i]
+            elif b_i in nc2:
+                found.not_converged.append(int(k))
+            else:
+                found.best[k] = best2[b_i]
+            found.history[0][k], found.history[1][k] = hq2[b_i], hd2[b_i]
+            found.model[0][k], found.model[1][k] = al2[b_i], be2[b_i]
+        found.not_converged.sort()
 
     def _drop_model_start(self, x, ns, dp, qg, user_guess):
         """The warm start of a root find: (the fluxes to start from, the curvatures of the slices'

@@ -364,3 +364,111 @@ def _write_dynamic_wall(result, out_dir: Path, name: str, every: int) -> None:
     pvd = ('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n <Collection>\n'
            + "\n".join(entries) + "\n </Collection>\n</VTKFile>\n")
     atomic_write_text(out_dir / f"{name}.pvd", pvd)
+
+
+# ---- closure: the tube law, the pressure-flow curve, the critical pressure (studies/closure.py) -----
+_CONTACT_UNITS = {"contact.points": "1", "contact.x": "m", "contact.z": "m", "contact.area": "m^2",
+                  "contact.force": "N", "contact.max_pressure": "Pa", "contact.free_min_gap": "m",
+                  "contact.residual": "m", "contact.iterations": "1"}
+TUBE_LAW_UNITS = {"requested": "Pa", "closed_gap": "m", "closing_P_ext": "Pa", "first_touch": "Pa",
+                  "first_closed": "Pa", "points.P_ext": "Pa", "points.A_c": "m^2", "points.min_gap": "m",
+                  "points.closed_slices": "1 (0-based)", "points.time_s": "s",
+                  **{f"points.{k}": u for k, u in _CONTACT_UNITS.items()}}
+FLOW_CURVE_UNITS = {"upstream": "Pa", "P_ext": "Pa", "closed_gap": "m", "drop": "Pa", "Q": "m^3/s", "h_min": "m",
+                    "iterations": "1", "Q_max": "m^3/s", "drop_at_max": "Pa", "resolution": "Pa", "onset": "Pa",
+                    "onset_fraction": "1", "Pe": "Pa", "Ps": "Pa"}
+PCRIT_UNITS = {"at": "Pa", "bracket": "Pa", "tol": "Pa", "value": "Pa", "half_width": "Pa", "final_bracket": "Pa",
+               "evaluations.control": "Pa", "evaluations.Pe": "Pa", "evaluations.P_ext": "Pa",
+               "evaluations.A_c": "m^2", "evaluations.Q": "m^3/s", "evaluations.min_gap": "m",
+               "evaluations.closed_slices": "1 (0-based)", "evaluations.iterations": "1",
+               "evaluations.fluid_marches": "1", "evaluations.wall_time_s": "s", "evaluations.bracket": "Pa",
+               **{f"evaluations.{k}": u for k, u in _CONTACT_UNITS.items()}}
+TUBE_LAW_HEADER = ["P_ext [Pa]", "A_c [m^2]", "min_gap [m]", "closed_slices", "contact_points", "contact_force [N]",
+                   "contact_area [m^2]", "contact_max_pressure [Pa]", "contact_x_min [m]", "contact_x_max [m]",
+                   "contact_z_min [m]", "contact_z_max [m]"]
+FLOW_CURVE_HEADER = ["drop [Pa]", "Pe [Pa]", "Ps [Pa]", "Q [m^3/s]", "h_min [m]", "closed", "iterations"]
+PCRIT_HEADER = ["evaluation", "control [Pa]", "Pe [Pa]", "P_ext [Pa]", "event", "closed", "touching", "occluded",
+                "closed_slices", "A_c [m^2]", "Q [m^3/s]", "min_gap [m]", "iterations", "fluid_marches",
+                "converged", "wall_time [s]", "bracket_lo [Pa]", "bracket_hi [Pa]", "error"]
+
+
+def _slices_text(slices) -> str:
+    """0-based slice indices in one CSV cell: "0;2" ("" for none, and for unknown)."""
+    return ";".join(str(k) for k in slices) if slices else ""
+
+
+def _blank(v):
+    return "" if v is None else v
+
+
+def tube_law_rows(result) -> list[list]:
+    """One row per P_ext of the tube law (SI), the slices' narrowest gaps per slice in the JSON."""
+    rows = []
+    for p in result.points:
+        c = p.contact or {}
+        x, z = c.get("x") or (None, None), c.get("z") or (None, None)
+        rows.append([p.P_ext, p.A_c, min(p.min_gap), _slices_text(p.closed_slices), c.get("points", ""),
+                     c.get("force", ""), c.get("area", ""), c.get("max_pressure", ""), _blank(x[0]), _blank(x[1]),
+                     _blank(z[0]), _blank(z[1])])
+    return rows
+
+
+def write_tube_law(result, scene, out_dir: Path) -> list[Path]:
+    """JSON (schema monolithic_fsi.closure_tube_law), CSV and plot of a tube law, as the set
+    SCENE_tube_law in ``out_dir``."""
+    name = f"{scene.name}_tube_law"
+    with FileSet(out_dir, name, manifest(scene, complete=not result.failed, stopped=result.stopped)) as fs:
+        if scene.output.json:
+            atomic_write_json(fs.staging / f"{name}.json",
+                              document("closure_tube_law", scene, {"scene": scene.name, **result.to_dict()},
+                                       TUBE_LAW_UNITS))
+        if scene.output.csv:
+            atomic_write_csv(fs.staging / f"{name}.csv", TUBE_LAW_HEADER, tube_law_rows(result))
+        if scene.output.png and result.points:
+            plots.tube_law(result, fs.staging / f"{name}.png", scene.name, plots.changes(scene))
+    return fs.committed
+
+
+def flow_curve_rows(result) -> list[list]:
+    d = result.to_dict()
+    return [list(r) for r in zip(d["drop"], d["Pe"], d["Ps"], d["Q"], d["h_min"], d["closed"], d["iterations"])]
+
+
+def write_flow_curve(result, scene, out_dir: Path) -> list[Path]:
+    """JSON (schema monolithic_fsi.closure_flow_curve), CSV and plot of a pressure-flow curve, as
+    the set SCENE_flow_curve in ``out_dir``."""
+    name = f"{scene.name}_flow_curve"
+    with FileSet(out_dir, name, manifest(scene, complete=not result.curve.stopped,
+                                         stopped=result.curve.stopped)) as fs:
+        if scene.output.json:
+            atomic_write_json(fs.staging / f"{name}.json",
+                              document("closure_flow_curve", scene, {"scene": scene.name, **result.to_dict()},
+                                       FLOW_CURVE_UNITS))
+        if scene.output.csv:
+            atomic_write_csv(fs.staging / f"{name}.csv", FLOW_CURVE_HEADER, flow_curve_rows(result))
+        if scene.output.png:
+            plots.flow_curve(result, fs.staging / f"{name}.png", scene.name, plots.changes(scene))
+    return fs.committed
+
+
+def pcrit_rows(result) -> list[list]:
+    return [[i, e.control, e.Pe, e.P_ext, _blank(e.event), _blank(e.closed), _blank(e.touching), _blank(e.occluded),
+             _slices_text(e.closed_slices), _blank(e.A_c), _blank(e.Q), _blank(e.min_gap), e.iterations,
+             e.fluid_marches, e.converged, e.wall_time_s, *(e.bracket if e.bracket else ("", "")), e.error]
+            for i, e in enumerate(result.evaluations, start=1)]
+
+
+def write_pcrit(result, scene, out_dir: Path) -> list[Path]:
+    """JSON (schema monolithic_fsi.closure_pcrit), CSV (one row per evaluation) and plot of a
+    critical-pressure search, as the set SCENE_pcrit in ``out_dir``."""
+    name = f"{scene.name}_pcrit"
+    with FileSet(out_dir, name, manifest(scene, complete=not result.failed, status=result.status)) as fs:
+        if scene.output.json:
+            atomic_write_json(fs.staging / f"{name}.json",
+                              document("closure_pcrit", scene, {"scene": scene.name, **result.to_dict()},
+                                       PCRIT_UNITS))
+        if scene.output.csv:
+            atomic_write_csv(fs.staging / f"{name}.csv", PCRIT_HEADER, pcrit_rows(result))
+        if scene.output.png and result.evaluations:
+            plots.critical_pressure(result, fs.staging / f"{name}.png", scene.name, plots.changes(scene))
+    return fs.committed

@@ -321,3 +321,143 @@ def calibration_profiles(profiles: list[dict], chi2_min: float, dof: int, path: 
     fig.tight_layout()
     return atomic_savefig(fig, path, dpi=110)
 
+
+
+def tube_law(result, path: Path, title: str, changed: str = "") -> Path:
+    """The tube law of ``studies.closure.tube_law``: A_c, the narrowest gap of every slice and the
+    contact force against P_ext; the points where a slice is closed drawn filled red; the closure
+    gap and (a wall without contact) the interpolated closing P_ext marked; ``changed`` under the
+    title."""
+    pts = result.points
+    P = np.array([p.P_ext for p in pts])
+    closed = np.array([p.closed for p in pts], dtype=bool)
+    fig = _figure(13, 4)
+    a1, a2, a3 = fig.subplots(1, 3)
+    A = np.array([p.A_c for p in pts]) * 1e6
+    a1.plot(P, A, "o-k", ms=4, label=A_C)
+    if closed.any():
+        a1.plot(P[closed], A[closed], "o", color="r", ms=5, label=f"a slice closed ({closed.sum()} of {P.size})")
+    gaps = np.array([p.min_gap for p in pts]) * 1e3
+    for k in range(gaps.shape[1] if gaps.ndim == 2 else 0):  # (symmetric slices overlap: each its own style)
+        a2.plot(P, gaps[:, k], ["o-", "s--", "^:", "v-.", "d-"][k % 5], lw=1, ms=6 - (k % 5), mfc="none",
+                label=f"slice {k}")
+    a2.axhline(result.closed_gap * 1e3, color="r", lw=0.8, ls="--",
+               label=f"closed_gap = {result.closed_gap * 1e6:g} $\\mu$m")
+    a2.axhline(0.0, color="0.3", lw=0.6)
+    if result.closing_P_ext is not None:
+        for ax in (a1, a2):
+            ax.axvline(result.closing_P_ext, color="C1", ls=":",
+                       label=f"gap reaches the plate, {result.closing_P_ext:.0f} Pa (interpolated)")
+    if result.contact:
+        force = np.array([p.contact["force"] if p.contact else 0.0 for p in pts]) * 1e3
+        area = np.array([p.contact["area"] if p.contact else 0.0 for p in pts]) * 1e6
+        a3.plot(P, force, "o-k", ms=4, label="contact force")
+        a3.set_ylabel("contact force (mN)")
+        twin = a3.twinx()
+        twin.plot(P, area, "s--", color="C0", ms=3, label="contact surface")
+        twin.set_ylabel("contact surface (mm$^2$)", color="C0")
+        handles = a3.get_legend_handles_labels()[0] + twin.get_legend_handles_labels()[0]
+        a3.legend(handles, [h.get_label() for h in handles], fontsize=8, loc="upper left")
+    else:
+        a3.text(0.5, 0.5, "the wall has no contact with the plate\n(wall.contact = 'none')", ha="center",
+                va="center", transform=a3.transAxes, fontsize=9)
+    a1.set_ylabel(f"{A_C} (mm$^2$)")
+    a2.set_ylabel("narrowest gap of the slice (mm)")
+    for ax in (a1, a2, a3):
+        ax.set_xlabel("P$_{ext}$ (Pa)")
+        ax.grid(alpha=0.3)
+    a1.legend(fontsize=8)
+    a2.legend(fontsize=7)
+    note = f"; stopped: the gap closes at P$_{{ext}}$ ~ {result.closing_P_ext:.0f} Pa" if result.closing_P_ext else ""
+    fig.suptitle(_titled(f"{title}: tube law without flow ({result.wall}){note}", changed), **_title_size(changed))
+    fig.tight_layout()
+    return atomic_savefig(fig, path, dpi=120)
+
+
+def flow_curve(result, path: Path, title: str, changed: str = "") -> Path:
+    """Q against the driving pressure (``studies.closure.flow_curve``), its maximum and the onset
+    of the limitation marked, closed states drawn red; and the narrowest gap against the drop."""
+    c = result.curve
+    D, Q = c.drop, c.Q * 1e3
+    closed = result.closed
+    fig = _figure(10, 4)
+    a1, a2 = fig.subplots(1, 2)
+    a1.plot(D, Q, "o-k", ms=3, label="|Q|")
+    if closed.any():
+        a1.plot(D[closed], Q[closed], "o", color="r", ms=4, label=f"a slice closed ({closed.sum()} points)")
+    a1.plot([c.drop_at_max], [c.Q_max * 1e3], "*", color="C1", ms=12,
+            label=f"{'maximum' if c.limited else 'largest (no maximum inside)'}: {c.Q_max * 1e3:.4g} l/s at "
+                  f"{c.drop_at_max:.0f} Pa")
+    if np.isfinite(c.onset):
+        for ax in (a1, a2):
+            ax.axvline(c.onset, color="C0", ls="--", label=f"onset ({100 * c.fraction:g} % slope): {c.onset:.0f} Pa"
+                       if ax is a1 else None)
+    a1.set_ylabel("|Q| (l/s)")
+    a2.plot(D, c.h_min * 1e3, "o-k", ms=3)
+    a2.axhline(result.closed_gap * 1e3, color="r", lw=0.8, ls="--",
+               label=f"closed_gap = {result.closed_gap * 1e6:g} $\\mu$m")
+    a2.set_ylabel("narrowest gap (mm)")
+    for ax in (a1, a2):
+        ax.set_xlabel("driving pressure D = |Pe - Ps| (Pa)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    stop = f"\nscan stopped: {textwrap_lines(c.stopped, 120)}" if c.stopped else ""
+    fig.suptitle(_titled(f"{title}: pressure-flow curve, {result.orientation} (upstream {result.upstream:g} Pa "
+                         f"held), P$_{{ext}}$ = {result.P_ext:g} Pa, {result.method}{stop}", changed),
+                 **_title_size(changed or stop))
+    fig.tight_layout()
+    return atomic_savefig(fig, path, dpi=120)
+
+
+def critical_pressure(result, path: Path, title: str, changed: str = "") -> Path:
+    """Every evaluation of a critical-pressure search (``studies.closure.critical_pressure``): A_c
+    and Q against the control value, numbered in the order solved, filled where the event
+    happened, open where not, a red cross (at 0) where the solve failed or the gap crossed the
+    plate; the result and its +- band; and the bracket after each evaluation."""
+    ev = result.evaluations
+    fig = _figure(14, 4)
+    a1, a2, a3 = fig.subplots(1, 3)
+    for i, e in enumerate(ev, start=1):
+        for ax, y in ((a1, None if e.A_c is None else e.A_c * 1e6), (a2, None if e.Q is None else abs(e.Q) * 1e3)):
+            if y is None:
+                ax.plot([e.control], [0.0], "x", color="r", ms=7)
+            else:
+                ax.plot([e.control], [y], "o", color="k", mfc="k" if e.event else "white", ms=6)
+            ax.annotate(str(i), (e.control, 0.0 if y is None else y), fontsize=7, xytext=(3, 3),
+                        textcoords="offset points")
+        lo, hi = e.bracket if e.bracket else result.bracket
+        a3.plot([lo, hi], [i, i], "-", color="0.4", lw=2)
+        a3.plot([e.control], [i], "o" if e.event is not None else "x", color="k" if e.event is not None else "r",
+                mfc="k" if e.event else "white", ms=5)
+    if result.value is not None:
+        for ax in (a1, a2, a3):
+            ax.axvspan(result.value - result.half_width, result.value + result.half_width, color="C1", alpha=0.25)
+            ax.axvline(result.value, color="C1", label=f"{result.event}: {result.value:.1f} $\\pm$ "
+                                                        f"{result.half_width:.2g} Pa" if ax is a1 else None)
+    a1.plot([], [], "o", color="k", label=f"{result.event}")
+    a1.plot([], [], "o", color="k", mfc="white", label=f"not {result.event}")
+    if any(e.A_c is None for e in ev):
+        a1.plot([], [], "x", color="r", label="failed / gap through the plate (at 0)")
+    unit = "P$_{ext}$" if result.control == "P_ext" else "Pe"
+    for ax in (a1, a2, a3):
+        ax.set_xlabel(f"{unit} (Pa)")
+        ax.grid(alpha=0.3)
+    a1.set_ylabel(f"{A_C} at the last load step (mm$^2$)")
+    a2.set_ylabel("|Q| at the last load step (l/s)")
+    from matplotlib.ticker import MaxNLocator
+
+    a3.set_ylabel("evaluation (the bracket after it)")
+    a3.yaxis.set_major_locator(MaxNLocator(integer=True))
+    a3.invert_yaxis()
+    a1.legend(fontsize=8)
+    (other, at), = result.at.items()
+    if result.value is not None:
+        found = f", {result.value:.1f} $\\pm$ {result.half_width:.2g} Pa"
+    elif result.final_bracket:
+        found = f", bracket [{result.final_bracket[0]:g}, {result.final_bracket[1]:g}] Pa"
+    else:
+        found = ""
+    fig.suptitle(_titled(f"{title}: critical {result.control} for '{result.event}' at {other} = {at:g} Pa: "
+                         f"{result.status}{found} ({len(ev)} coupled solves)", changed), **_title_size(changed))
+    fig.tight_layout()
+    return atomic_savefig(fig, path, dpi=120)

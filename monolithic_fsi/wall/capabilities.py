@@ -15,6 +15,9 @@ declarations before anything is built, and code that needs a capability asks
   about the unloaded stiffness.
 * ``NewtonSystemWall``: the wall's own unknowns and equilibrium residual can join the coupled
   Newton system (``coupling.inner = "newton"``).
+* ``PlateContact``: the wall rests on the plate instead of crossing it (``wall.contact =
+  "plate"``): its displacement is the contact-constrained one and ``contact_state`` gives the
+  contact region and forces (docs/contact.md).
 """
 from __future__ import annotations
 
@@ -82,7 +85,17 @@ class NewtonSystemWall(Protocol):
     def area_per_interface_node(self) -> float: ...
 
 
-CAPABILITIES: tuple[type, ...] = (LinearResponse, FieldWriter, FiniteElementWall, Prestressed, NewtonSystemWall)
+class PlateContact(Protocol):
+    """A wall that rests on the plate y = 0 instead of crossing it: ``displacement`` and ``rest``
+    are the contact-constrained ones; ``contact_state(P_ext, p)`` is the contact solve under the
+    water P_ext and the air p (n_slices, nx; None: no flow), a ``wall.contact.WallContactResult``
+    (its points in contact, forces, pressures, gaps, residual)."""
+
+    def contact_state(self, P_ext: float, p: np.ndarray | None = None) -> Any: ...
+
+
+CAPABILITIES: tuple[type, ...] = (LinearResponse, FieldWriter, FiniteElementWall, Prestressed, NewtonSystemWall,
+                                  PlateContact)
 
 
 def capability_name(capability: type) -> str:

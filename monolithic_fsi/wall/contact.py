@@ -48,39 +48,15 @@ import scipy.sparse.linalg as spla
 
 from ..foundation.errors import InputError, SolverError
 from ..foundation.geometry import replica_gap
-from ..foundation.params import param, range_text
+from ..foundation.params import range_text
 from ..foundation.petsc import OptionsManager, petsc, reason_name
 from ..foundation.registry import Registry
-from .capabilities import FiniteElementWall, LinearResponse
+from .capabilities import FiniteElementWall, LinearResponse, PlateContact, Prestressed
+from .contact_settings import ContactSettings, VISettings
 
 PREFIX = "wall_contact_"  # PETSc options prefix of the VI solver
 
-CONTACT_SOLVERS = Registry("contact solver", "wall.contact")
-
-
-# ---- settings ---------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class ContactSettings:
-    """The keys of every contact solver."""
-
-    contact_tol: float = param(1e-12, "complementarity tolerance of the contact solve: the largest "
-                               "|min(gap, D_ii lambda_i)| over the candidate points (gap >= 0, contact force >= 0, "
-                               "their product 0)", unit="m", lo=0, lo_open=True,
-                               source="assumed: about 5e-10 of the replica's gap h_c0 = 1.84 mm; both solvers end at the "
-                                      "round-off of their last linear solve, far below it (docs/contact.md)")
-    contact_max_iterations: int = param(500, "iteration cap of the contact solve (active-set updates, or Newton "
-                                        "steps of the VI solver)", lo=1, hi=100000,
-                                        source="assumed: the replica at P_ext = 1500 Pa takes fewer than 20 "
-                                               "(docs/contact.md)")
-
-
-@dataclass(frozen=True)
-class VISettings(ContactSettings):
-    """The keys of PETSc's VI solver."""
-
-    contact_petsc_options: dict = param({}, "PETSc options of the VI contact solver (name without '-' and without "
-                                        "the prefix wall_contact_: value), e.g. snes_type = 'vinewtonssls' or "
-                                        "snes_monitor", kind=dict)
+CONTACT_SOLVERS = Registry("contact solver", "wall.contact_solver")
 
 
 def check_settings(settings, section: str = "wall") -> None:
@@ -592,7 +568,8 @@ class WallContact:
     counted in the wall's ``structure_solves``) is computed once and kept for the next solves."""
 
     def __init__(self, wall, solver: str | ContactSolver = "active_set", settings=None):
-        if not (wall.has(LinearResponse) and wall.has(FiniteElementWall)):
+        if not (wall.has(FiniteElementWall) and (wall.has(LinearResponse) or wall.has(PlateContact))
+                and not wall.has(Prestressed)):
             raise InputError(f"wall contact: needs the linear finite-element wall (wall.model = 'elastic', "
                              f"wall.kinematics = 'small'), got {type(wall).__name__}")
         self.wall = wall
@@ -629,7 +606,7 @@ class WallContact:
             lam0 = _finite("lam0", np.asarray(lam0, dtype=float).ravel())
             if lam0.shape != (m,):
                 raise InputError(f"wall contact: lam0 has {lam0.size} entries, the wall {m} candidate points")
-        d_free = wall.rest(P_ext) if p is None else wall.displacement(P_ext, np.asarray(p, dtype=float))
+        d_free = wall.free_displacement(P_ext, None if p is None else np.asarray(p, dtype=float))
         g_free = c["g0"] + d_free[c["rows"]]
         work = g_free < -tol if lam0 is None else (g_free < -tol) | (lam0 > 0)
         lam, history, iterations, rounds = np.zeros(m), [], 0, 0

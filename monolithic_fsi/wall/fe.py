@@ -110,6 +110,13 @@ class FEWall(Wall):
     def rest(self, P_ext: float) -> np.ndarray:
         return P_ext * self._rest_unit
 
+    def free_displacement(self, P_ext: float, p: np.ndarray | None = None) -> np.ndarray:
+        """The interface displacement of the wall free of any obstacle under the water P_ext and the
+        air p (None: none): rest(P_ext) + response(p) of this linear wall, what a contact solve
+        (wall/contact.py) starts from whatever a subclass makes of ``displacement``."""
+        d = P_ext * self._rest_unit
+        return d if p is None else d + FEWall.response(self, p)
+
     def response(self, p: np.ndarray) -> np.ndarray:
         # air pushes on the outer surface: the load operator is for a pressure acting on it
         pv = np.asarray(p, dtype=float).ravel()

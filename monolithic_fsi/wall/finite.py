@@ -17,6 +17,18 @@ the linear solve:
   P_ext; unlike FEWall's it is not put in the disk cache (neither is anything of the nonlinear
   model: wall/cache.py keeps only what the linear adapter builds).
 
+Plate contact (``contact``: a ``contact.ContactSettings``; None: none, the SNES and every result as
+without the keyword). The outer surface's nodes whose y DOF is free (``contact.plate_candidates``)
+stay above the plate y = 0: u_y >= -y0 with y0 the node's own undeformed height in the mesh
+(node-to-plane, exact in the total Lagrangian unknowns for the flat plate; frictionless, only u_y
+is bounded), so every equilibrium solve (``rest``, ``displacement``, ``static_state``,
+``full_displacement``) is the variational inequality of hyperelastic.py (SNES vinewtonrsls with
+these bounds). ``contact_state(P_ext, p)`` is that solve as a ``contact.WallContactResult``: the
+contact forces are the equilibrium residual at the nodes on their bound (the plate's reaction),
+and its complementarity residual is max_i |min(g_i, R_i D_ii)| over the candidates, with D_ii the
+compliance of the linear wall at the point (docs/contact.md). The tangent (``response``, the gap
+compliance) stays the free wall's about the state, as for the linear wall on the plate.
+
 The dynamics linearize about a converged state of this wall (``static_state``), with the modes of
 its tangent (``HyperelasticModel.stiffness``: the prestress of the water and of the air included)
 and the load map of its deformed surface (``station_loads``): dynamics/runs.py, docs/dynamics.md.
@@ -26,13 +38,16 @@ Newton iterations of all of them.
 """
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from ..foundation.errors import InputError
 from .base import Wall
 from .capabilities import FieldWriter, FiniteElementWall, NewtonSystemWall, Prestressed
+from .contact import ContactSettings, ContactSolution, WallContactResult, check_settings, plate_candidates
 from .fe import FEWall
-from .hyperelastic import HyperelasticModel, Loads, State
+from .hyperelastic import VI_TYPES, VI_ZERO_TOLERANCE, HyperelasticModel, Loads, SolveInfo, State
 
 
 class FiniteFEWall(FEWall):
@@ -41,7 +56,8 @@ class FiniteFEWall(FEWall):
 
     capabilities = frozenset({FieldWriter, FiniteElementWall, Prestressed, NewtonSystemWall})
 
-    def __init__(self, model, hyper: HyperelasticModel, x, h0, slices, **kwargs):
+    def __init__(self, model, hyper: HyperelasticModel, x, h0, slices, *, contact: ContactSettings | None = None,
+                 **kwargs):
         kwargs["dense"] = False
         super().__init__(model, x, h0, slices, **kwargs)
         if hyper.N != model.n_dofs or not np.array_equal(hyper.dofs.element_dofs, model.dofs.element_dofs):
@@ -59,11 +75,36 @@ class FiniteFEWall(FEWall):
         self._load_of: tuple[State, object] | None = None
         self.newton_iterations = 0
         self.nonlinear_solves = 0
+        self._info: tuple[State, SolveInfo] | None = None  # the last equilibrium solve and what it did
+        self._rest_info: dict[float, SolveInfo] = {}
+        self.contact_settings = contact
+        self._candidates = None
+        self._point_compliance: np.ndarray | None = None  # D_ii of the linear wall at the candidates, m/N
+        if contact is not None:
+            if not isinstance(contact, ContactSettings):
+                raise InputError(f"finite-strain wall: contact must be a ContactSettings or None, not "
+                                 f"{type(contact).__name__}")
+            check_settings(contact)
+            kind = hyper.snes_options.options.get("snes_type")
+            if kind is not None and kind not in VI_TYPES:
+                raise InputError(f"wall.petsc_options: snes_type = {kind!r} does not take the plate's bounds "
+                                 f"(wall.contact = 'plate'); allowed values with the plate: {', '.join(VI_TYPES)}, "
+                                 "or wall.contact = 'none'")
+            self._candidates = plate_candidates(self)
+            # the bound of a node is its own height in the mesh (a node on a chord of the faceted
+            # surface sits above the exact circle that plate_candidates' g0 takes: docs/contact.md)
+            self._candidates["y0"] = self._candidates["points"][:, 1].copy()
+            # contact_max_iterations caps each SNES solve, within the wall's own cap
+            hyper.max_newton = min(hyper.max_newton, int(contact.contact_max_iterations))
+        self._on_plate = False  # the last equilibrium rested on the plate: the next one starts bounded
 
     def reset(self) -> None:
         """Back to the unloaded wall: no rest state, no last equilibrium (the next solves start as
         on a new build, whatever was solved before: a sweep's worker reusing this wall)."""
         self._rest_states.clear()
+        self._rest_info.clear()
+        self._info = None
+        self._on_plate = False
         self._tangent_state = None
         self._load_of = None
         self.hyper.state = self.hyper.unloaded
@@ -74,11 +115,42 @@ class FiniteFEWall(FEWall):
         return self._p_to_qp @ np.asarray(p, dtype=float).ravel()
 
     def _equilibrium(self, P_ext: float, p_qp, start: State | None = None) -> State:
+        if self.contact_settings is None:
+            state, info = self._newton(P_ext, p_qp, start)
+        else:
+            state, info = self._solve_on_plate(P_ext, p_qp, start)
+        self._info = (state, info)
+        return state
+
+    def _newton(self, P_ext: float, p_qp, start: State | None) -> tuple[State, SolveInfo]:
         state, info = self.hyper.solve(P_ext, p_qp, start=start)
         self.newton_iterations += info.iterations
         self.nonlinear_solves += 1
         self.structure_solves += 1
-        return state
+        return state, info
+
+    def _bounded(self, on: bool) -> None:
+        """The solves bounded by the plate (on) or free; the SNES is remade only on a change."""
+        if on != self.hyper.bounded:
+            c = self._candidates
+            self.hyper.set_lower_bounds(c["dofs"] if on else None, -c["y0"] if on else None)
+
+    def _solve_on_plate(self, P_ext: float, p_qp, start: State | None) -> tuple[State, SolveInfo]:
+        """The equilibrium that stays on or above the plate: the free Newton solve, and only if it
+        crosses the plate the variational inequality (vinewtonrsls) from the same start; a wall that
+        rested on the plate in its last solve goes to the bounded solve at once. Off the plate the
+        results are the free wall's, bit for bit (the same SNES)."""
+        c = self._candidates
+        origin = self.hyper.state if start is None else start
+        if not self._on_plate:
+            self._bounded(False)
+            state, info = self._newton(P_ext, p_qp, start)
+            if np.all(c["y0"] + state.z[c["dofs"]] >= -self.contact_settings.contact_tol):
+                return state, info
+        self._bounded(True)
+        state, info = self._newton(P_ext, p_qp, origin)
+        self._on_plate = bool(np.any(c["y0"] + state.z[c["dofs"]] <= VI_ZERO_TOLERANCE))
+        return state, info
 
     def rest_state(self, P_ext: float) -> State:
         """The converged state under the water pressure P_ext alone (continued from the nearest rest
@@ -88,6 +160,7 @@ class FiniteFEWall(FEWall):
             near = min(self._rest_states, key=lambda P: abs(P - P_ext), default=None)
             start = self.hyper.unloaded if near is None or abs(near - P_ext) >= abs(P_ext) else self._rest_states[near]
             self._rest_states[P_ext] = self._equilibrium(P_ext, 0.0, start=start)
+            self._rest_info[P_ext] = self._info[1]
         return self._rest_states[P_ext]
 
     def rest(self, P_ext: float) -> np.ndarray:
@@ -126,6 +199,75 @@ class FiniteFEWall(FEWall):
         """The fields' displacement and the von Mises stress of the finite wall's Cauchy stress."""
         state = self._equilibrium(P_ext, self._air(p))
         return self.hyper.displacement(state), self.hyper.von_mises(state)
+
+    # -- plate contact ---------------------------------------------------------------------------
+    def point_compliance(self) -> np.ndarray:
+        """D_ii (m/N): the gap that a unit upward force at candidate i opens on the linear wall of the
+        same mesh, the length scale of the complementarity residual (multi-right-hand-side solves
+        with the linear model's factor, one column per candidate, counted in structure_solves; kept:
+        made at the first contact_state).
+        The finite wall under the water is stiffer than the linear one (docs/finite_strain.md), so
+        R_i D_ii overstates the gap its force opens: the residual is not flattered by the scale."""
+        if self._candidates is None:
+            raise InputError("finite-strain wall: no plate contact (contact=None)")
+        if self._point_compliance is None:
+            dofs = self._candidates["dofs"]
+            pos = np.searchsorted(self.model.free, dofs)
+            D = np.empty(dofs.size)
+            for j0 in range(0, dofs.size, 128):  # blocks of columns: the memory of 128 displacements
+                cols = np.arange(j0, min(j0 + 128, dofs.size))
+                E = np.zeros((self.model.free.size, cols.size))
+                E[pos[cols], cols - j0] = 1.0  # a unit upward force at each candidate of the block
+                D[cols] = self.model.solve_free(E)[pos[cols], cols - j0]
+            self._point_compliance = D
+            self.structure_solves += int(dofs.size)
+        return self._point_compliance
+
+    def contact_state(self, P_ext: float, p: np.ndarray | None = None) -> WallContactResult:
+        """The equilibrium on the plate under the water P_ext (Pa) and the air p (n_slices, nx; None:
+        the water alone, ``rest_state``), as a WallContactResult: the contact forces (N) at the
+        candidates (the equilibrium residual R_i at the nodes on their bound, the plate's upward
+        reaction; 0 elsewhere), the gaps (the nodes' heights y0 + u_y, m), the SNES's convergence,
+        Newton iterations and residual history (||R|| of its last solve, N), and the complementarity
+        residual max_i |min(g_i, R_i D_ii)| (m) checked against contact_tol (converged False with
+        the reason when above it). A new solve becomes the current state, as in ``static_state``
+        (a rest state already solved is taken as it is). SolverError (PETSc's reason, the residual
+        history) if the SNES fails."""
+        if self._candidates is None:
+            raise InputError("finite-strain wall: contact_state needs the plate contact (contact=ContactSettings())")
+        t0 = time.perf_counter()
+        P_ext = float(P_ext)
+        if p is None:
+            state = self.rest_state(P_ext)
+            info = self._rest_info[P_ext]
+        else:
+            state = self._equilibrium(P_ext, self._air(p))
+            info = self._info[1]
+        c = self._candidates
+        dofs, y0 = c["dofs"], c["y0"]
+        R, _ = self.hyper.residual(state.z, state.loads)
+        R_c = R[dofs]
+        gap = y0 + state.z[dofs]
+        on = state.z[dofs] + y0 <= VI_ZERO_TOLERANCE  # held on the bound (PETSc projects a DOF exactly there)
+        lam = np.where(on, np.maximum(R_c, 0.0), 0.0)
+        D = self.point_compliance()
+        residual = float(np.max(np.abs(np.minimum(gap, R_c * D)))) if dofs.size else 0.0
+        tol = float(self.contact_settings.contact_tol)
+        reason = info.reasons[-1] if info.reasons else "no Newton solve (the state was given)"
+        converged = residual <= tol
+        if not converged:
+            reason = (f"{reason}, but the complementarity residual {residual:.3e} m is above "
+                      f"wall.contact_tol = {tol:g} m")
+        d = state.z[self.interface_dofs].copy()
+        solution = ContactSolution(f"snes {self.hyper.snes_type}", lam, gap, d, converged, reason, info.iterations,
+                                   residual, list(info.histories[-1]) if info.histories else [], 0.0,
+                                   c["area"], c["points"])
+        z, h_c = self.constriction_profile(d)
+        free = ~solution.active
+        solution.time_s = time.perf_counter() - t0
+        return WallContactResult(P_ext, d, solution, self.gap(d, check=False), (z, h_c), self.area(d, (z, h_c)),
+                                 float(np.min(gap[free])) if free.any() else np.inf, info.increments, 0,
+                                 time.perf_counter() - t0)
 
     # -- tangent ---------------------------------------------------------------------------------
     def _state(self) -> State:

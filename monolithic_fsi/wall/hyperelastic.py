@@ -47,6 +47,15 @@ interpolation of the loads in increments that are halved when Newton fails and d
 success. A Newton solve that cannot be completed raises SolverError with
 PETSc's reason and the residual history; a state with an inverted element (J <= 0) gets a large
 finite residual (the line search backs off), never NaN.
+
+Bounds (``set_lower_bounds``: the plate contact of finite.py, docs/contact.md): lower bounds on
+some free unknowns, x_i >= l_i, turn the equilibrium into the variational inequality
+R_i(x) = 0 where x_i > l_i, R_i(x) >= 0 where x_i = l_i (R_i there is the reaction of the
+obstacle), solved by SNES vinewtonrsls (reduced-space Newton: the DOFs on their bound with
+R_i > 0 are held, Newton's system is the tangent on the others) with the line search
+VI_LINESEARCH and the zero tolerance VI_ZERO_TOLERANCE, the reduced tangent factored by our
+SuperLU as a python PC (``_ReducedFactorPC``). Without bounds nothing of this is used: the SNES is
+newtonls as above.
 """
 from __future__ import annotations
 
@@ -66,6 +75,11 @@ from .elasticity import _FACET_ORDER, _VOL_ORDER, Material, centre_basis, scalar
 from .mesh import check_mesh
 
 PREFIX = "wall_"
+VI_TYPES = ("vinewtonrsls", "vinewtonssls")  # PETSc's variational-inequality SNES types
+VI_LINESEARCH = "l2"  # the line search of the bounded solve (measured against basic, cp, bt: docs/contact.md)
+# a DOF within this distance (m) of its bound with R_i > 0 is held by PETSc's reduced-space method
+# (its -snes_vi_zero_tolerance, 1e-8 by default): at round-off, so that a held DOF is on its bound
+VI_ZERO_TOLERANCE = 1e-15
 _I3 = np.eye(3)
 _EPS = np.zeros((3, 3, 3))
 for _a, _b, _c in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
@@ -298,6 +312,9 @@ class HyperelasticModel:
         self._tangent_of: tuple[State, object] | None = None  # (state, factor of its tangent)
         self._last_factor: tuple[np.ndarray, object] | None = None  # (z of the last Jacobian, its factor)
         self.reuse_tangent = 1e-6
+        self.max_newton = 30  # Newton iterations of one SNES solve (one load increment)
+        self._lower: np.ndarray | None = None  # lower bounds of the free unknowns (-inf: none); None: no bounds
+        self._K = self._K_z = None  # the tangent the SNES's Jacobian callback assembled last, and its state
 
     # ---------------------------------------------------------------- setup
     def _fixed_dofs(self, dirichlet, extra) -> np.ndarray:
@@ -574,6 +591,37 @@ class HyperelasticModel:
         return TangentStiffness(free=self.free[:n_u].copy(), n_dofs=self.N, asymmetry=asym,
                                 _lu=self.factor(Ks.tocsr()), _n=self.free.size)
 
+    # ---------------------------------------------------------------- bounds
+    def set_lower_bounds(self, dofs: np.ndarray | None, lower: np.ndarray | None = None) -> None:
+        """Bound the unknowns ``dofs`` (full numbering, free displacement DOFs) from below,
+        z[dofs] >= lower (m), in every later solve (the variational inequality of the module doc);
+        ``dofs=None`` removes every bound (newtonls again). The SNES is made anew at the next solve."""
+        if dofs is None:
+            bounds = None
+        else:
+            dofs = np.asarray(dofs, dtype=np.int64).ravel()
+            lower = np.broadcast_to(np.asarray(lower, dtype=float), dofs.shape)
+            if dofs.size and (dofs.min() < 0 or dofs.max() >= self.N or np.any(self._red[dofs] < 0)):
+                raise InputError("finite-strain wall: bounds go on free displacement DOFs only")
+            if np.unique(dofs).size != dofs.size or not np.all(np.isfinite(lower)):
+                raise InputError("finite-strain wall: the bounded DOFs must be distinct, their bounds finite")
+            bounds = np.full(self.free.size, -np.inf)
+            bounds[self._red[dofs]] = lower
+        self.close()
+        self._lower = bounds
+
+    @property
+    def bounded(self) -> bool:
+        """Whether the solves are the bounded ones (``set_lower_bounds``)."""
+        return self._lower is not None
+
+    @property
+    def snes_type(self) -> str:
+        """The SNES type of the solves: the SNES's own once made (PETSc options may change it)."""
+        if self._snes is not None:
+            return str(self._snes.getType())
+        return "vinewtonrsls" if self.bounded else "newtonls"
+
     # ---------------------------------------------------------------- SNES
     @property
     def options_unused(self) -> list[str]:
@@ -583,12 +631,20 @@ class HyperelasticModel:
     def _make_snes(self):
         PETSc = petsc()
         n = self.free.size
+        bounded = self._lower is not None
+        # the bounded solve's defaults, under the options the user did not give (no name in both)
+        vi_defaults = OptionsManager({k: v for k, v in {"snes_vi_zero_tolerance": repr(VI_ZERO_TOLERANCE)}.items()
+                                      if bounded and not self.snes_options.sets(k)}, PREFIX)
         try:
-            with self.snes_options.inserted():
+            with self.snes_options.inserted(), vi_defaults.inserted():
                 snes = PETSc.SNES().create(comm=PETSc.COMM_SELF)
                 snes.setOptionsPrefix(PREFIX)
-                snes.setType("newtonls")
-                snes.getLineSearch().setType("cp")
+                if bounded:
+                    snes.setType("vinewtonrsls")
+                    snes.getLineSearch().setType(VI_LINESEARCH)
+                else:
+                    snes.setType("newtonls")
+                    snes.getLineSearch().setType("cp")
                 self._X = PETSc.Vec().createSeq(n, comm=PETSc.COMM_SELF)
                 self._Fv = self._X.duplicate()
                 self._J = PETSc.Mat().createAIJ(size=(n, n), csr=(self._indptr, self._indices, np.zeros(self._nnz)),
@@ -600,15 +656,29 @@ class HyperelasticModel:
                 ksp.setType("preonly")
                 pc = ksp.getPC()
                 pc.setType("python")
-                self._pc = _FactorPC(self)
+                self._pc = _ReducedFactorPC(self) if bounded else _FactorPC(self)
                 pc.setPythonContext(self._pc)
-                snes.setTolerances(rtol=1e-10, atol=0.0, stol=1e-14, max_it=30)
+                snes.setTolerances(rtol=1e-10, atol=0.0, stol=1e-14, max_it=self.max_newton)
                 # cp stops (and declares convergence) where F . Y < atol ||Y||, a test in the units of
                 # F . Y (N m, ~1e-20 here) that an indefinite saddle tangent can also meet far from a
                 # root: off
                 snes.getLineSearch().setTolerances(atol=0.0)
                 snes.setMonitor(self._snes_monitor)
                 snes.setFromOptions()
+                if bounded:
+                    kind = snes.getType()
+                    if kind not in VI_TYPES:
+                        for obj in (snes, self._X, self._Fv, self._J):
+                            obj.destroy()
+                        raise InputError(f"PETSc options of the finite-strain wall (prefix -{PREFIX}): snes_type = "
+                                         f"{kind!r} does not take the plate's bounds; allowed values with "
+                                         f"contact are {', '.join(map(repr, VI_TYPES))}")
+                    xl, xu = self._X.duplicate(), self._X.duplicate()
+                    xl.setArray(np.maximum(self._lower, PETSc.NINFINITY))
+                    xu.set(PETSc.INFINITY)
+                    snes.setVariableBounds(xl, xu)
+                    xl.destroy()
+                    xu.destroy()
         except PETSc.Error as exc:
             raise InputError(f"PETSc options of the finite-strain wall (prefix -{PREFIX}) "
                              f"{self.snes_options.options}: rejected by PETSc: {exc}") from None
@@ -658,6 +728,15 @@ class HyperelasticModel:
         lu = self.factor(self._K)
         self._last_factor = (self._K_z, lu)
         return lu
+
+    def factor_operator(self, K: sp.csr_matrix):
+        """The factor of the operator of a bounded solve's Newton system (the tangent on the DOFs
+        not held on their bound): the tangent the Jacobian callback assembled, when it is that
+        (nothing held), is factored and remembered as ``factor_assembled_tangent`` does."""
+        if self._K is not None and K.shape == self._K.shape and np.array_equal(K.indptr, self._K.indptr) \
+                and np.array_equal(K.indices, self._K.indices) and np.array_equal(K.data, self._K.data):
+            return self.factor_assembled_tangent()
+        return self.factor(K)
 
     def _near(self, z1: np.ndarray, z2: np.ndarray) -> bool:
         """Whether two states are within reuse_tangent of each other (relative, max norm)."""
@@ -820,6 +899,29 @@ class _FactorPC:
 
     def apply(self, pc, x, y):
         y.setArray(self.lu.solve(x.getArray(readonly=True).copy()))
+
+
+class _ReducedFactorPC(_FactorPC):
+    """PETSc python PC of the bounded solve: the SuperLU factor of the operator PETSc hands it,
+    the tangent on the DOFs that are not held on their bound (vinewtonrsls's reduced system). An
+    operator equal to the last one factored keeps its factor (the Jacobian callback may not have
+    assembled anew); a full one (nothing held) is remembered as the factor of the tangent, as
+    ``factor_assembled_tangent`` does."""
+
+    def __init__(self, model: HyperelasticModel):
+        super().__init__(model)
+        self._csr = None
+
+    def setUp(self, pc):
+        _, P = pc.getOperators()
+        indptr, indices, data = P.getValuesCSR()
+        last = self._csr
+        if self.lu is not None and last is not None and all(
+                a.shape == b.shape and np.array_equal(a, b) for a, b in zip(last, (indptr, indices, data))):
+            return
+        n = P.getSize()[0]
+        self.lu = self.model.factor_operator(sp.csr_matrix((data, indices, indptr), shape=(n, n)))
+        self._csr = (indptr.copy(), indices.copy(), data.copy())
 
 
 # --------------------------------------------------------------------------- reference forms

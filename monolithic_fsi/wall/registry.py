@@ -1,12 +1,13 @@
-"""The walls a scene can name: the registries ``WALL_MODELS`` (``wall.model``) and
-``KINEMATICS`` (``wall.kinematics``, read by the elastic wall).
+"""The walls a scene can name: the registries ``WALL_MODELS`` (``wall.model``), ``KINEMATICS``
+(``wall.kinematics``) and ``WALL_CONTACT`` (``wall.contact``), the last two read by the elastic wall.
 
 A wall model's factory ``factory(scene, x, h0, slices) -> Wall`` builds the wall over the flow
 stations x with the undeformed gap h0 (n_slices, nx) and the slices. ``rigid`` assembles nothing;
 ``elastic`` builds the hex mesh of the window (or reads ``wall.mesh``), assembles and factorizes
 the scikit-fem wall once (the assembly read from the user's cache when it holds it:
 ``wall.cache``, cache.py), then hands it to the entry of ``wall.kinematics``: ``small`` (the linear
-wall, fe.py) or ``finite`` (the finite-strain wall over it, finite.py). The entries declare their
+wall, fe.py; on the plate, plate.py) or ``finite`` (the finite-strain wall over it, finite.py), with
+the contact solver of ``wall.contact`` (None for ``none``). The entries declare their
 [wall] keys (``settings``) and the capabilities of the wall they build (``provides``: the
 protocols of capabilities.py); ``wall_capabilities`` resolves them from a [wall] section once.
 """
@@ -19,7 +20,9 @@ from ..foundation.params import param
 from ..foundation.registry import Registry
 from . import ELEMENTS
 from .base import Wall
-from .capabilities import FieldWriter, FiniteElementWall, LinearResponse, NewtonSystemWall, Prestressed
+from .capabilities import (FieldWriter, FiniteElementWall, LinearResponse, NewtonSystemWall, PlateContact,
+                           Prestressed)
+from .contact_settings import VISettings
 
 
 def mesh_spec(scene, **changes):
@@ -81,8 +84,9 @@ def circumferential_cells(mesh, spec) -> int:
 
 WALL_MODELS = Registry("wall model", "wall.model")
 KINEMATICS = Registry("wall kinematics", "wall.kinematics")
+WALL_CONTACT = Registry("wall contact", "wall.contact")
 # the sub-registries a wall model may read (an entry's ``uses``), by their [wall] key
-SUB_CHOICES = {"kinematics": KINEMATICS}
+SUB_CHOICES = {"kinematics": KINEMATICS, "contact": WALL_CONTACT}
 FINITE_MATERIALS = ("neo_hookean", "svk")  # wall.material: hyperelastic.MATERIALS (checked equal by the tests)
 
 
@@ -108,6 +112,11 @@ class ElasticSettings:
                          choices=ELEMENTS,
                          source="assumed: hex1 with one layer locks (26 % of the converged deflection, "
                                 "docs/structure.md); q2q1 on the paper's 150-element layout is within 1.4 %")
+    contact: str = param("plate", "contact of the window with the plate y = 0 (WALL_CONTACT): plate (the latex rests "
+                         "on the plate, a unilateral constraint solved with wall.contact_solver; the duct closes "
+                         "there: docs/closure.md) or none (no obstacle: a state whose gap closes is a failed step)",
+                         choices=WALL_CONTACT.names,
+                         source="physics: the latex cannot cross the plate (the paper stops before contact)")
     kinematics: str = param("small", "kinematics of the elastic wall (KINEMATICS): small (linear elasticity, small "
                             "displacements, loads on the undeformed surface, paper eq. 1; the fast path) or finite "
                             "(finite strain, total Lagrangian, mixed u-p for q2q1, the pressures as follower loads "
@@ -139,6 +148,38 @@ class FiniteSettings:
                                 "gives them as -wall_NAME", kind=dict)
 
 
+def _contact_solver_names():
+    from .contact import CONTACT_SOLVERS
+
+    return CONTACT_SOLVERS.names()
+
+
+@dataclass(frozen=True)
+class PlateSettings(VISettings):
+    """The keys of the contact with the plate: which solver, and the solvers' own keys."""
+
+    contact_solver: str = param("active_set", "solver of the linear wall's contact with the plate "
+                                "(CONTACT_SOLVERS): active_set (primal-dual active set, exact in its final set) "
+                                "or vi (PETSc SNES vinewtonrsls)", choices=_contact_solver_names,
+                                source="measured: both reach the same contact to round-off; active_set in fewer "
+                                       "iterations (docs/contact.md)")
+
+
+@WALL_CONTACT.register("none", doc="no obstacle: the wall may cross the plate; a state that closes the gap fails")
+def _no_contact(wall_section):
+    return None
+
+
+@WALL_CONTACT.register("plate", settings=PlateSettings, provides=(PlateContact,),
+                       withdraws=(LinearResponse, NewtonSystemWall),
+                       doc="the wall rests on the plate y = 0 (frictionless unilateral contact)")
+def _plate_contact(wall_section):
+    from .contact import CONTACT_SOLVERS
+
+    entry = CONTACT_SOLVERS[wall_section.contact_solver]
+    return entry.factory(entry.settings_from(wall_section))
+
+
 @WALL_MODELS.register("rigid", provides=(LinearResponse,), doc="no deformation: the flow alone")
 def _rigid(scene, x, h0, slices) -> Wall:
     from .rigid import RigidWall
@@ -146,8 +187,9 @@ def _rigid(scene, x, h0, slices) -> Wall:
     return RigidWall(x, h0, slices.z, slices.width)
 
 
-@WALL_MODELS.register("elastic", settings=ElasticSettings, uses=("kinematics",),
-                      doc="the latex window, finite elements (scikit-fem), kinematics of wall.kinematics")
+@WALL_MODELS.register("elastic", settings=ElasticSettings, uses=("kinematics", "contact"),
+                      doc="the latex window, finite elements (scikit-fem), kinematics of wall.kinematics, "
+                          "contact of wall.contact")
 def _elastic(scene, x, h0, slices) -> Wall:
     from .cache import default_cache
     from .elasticity import Material, WallModel
@@ -158,21 +200,25 @@ def _elastic(scene, x, h0, slices) -> Wall:
     adapter = dict(window_a=g.window_a, window_b=g.window_b, R=g.D / 2, h_c0=g.h_c0,
                    n_circ=circumferential_cells(mesh, mesh_spec(scene)) if w.mesh else w.n_circ,
                    duct_width=g.duct_width)
-    return KINEMATICS[w.kinematics].factory(scene, model, mesh, x, h0, slices, adapter)
+    contact = WALL_CONTACT[w.contact].factory(w)
+    return KINEMATICS[w.kinematics].factory(scene, model, mesh, x, h0, slices, adapter, contact)
 
 
 @KINEMATICS.register("small", provides=(LinearResponse, FieldWriter, FiniteElementWall),
                      doc="linear elasticity, small displacements (paper eq. 1)")
-def _small(scene, model, mesh, x, h0, slices, adapter) -> Wall:
+def _small(scene, model, mesh, x, h0, slices, adapter, contact) -> Wall:
     from .fe import FEWall
+    from .plate import PlateFEWall
 
-    return FEWall(model, x, h0, slices, **adapter)
+    if contact is None:
+        return FEWall(model, x, h0, slices, **adapter)
+    return PlateFEWall(model, x, h0, slices, contact_solver=contact, **adapter)
 
 
 @KINEMATICS.register("finite", settings=FiniteSettings,
                      provides=(FieldWriter, FiniteElementWall, Prestressed, NewtonSystemWall),
                      doc="finite strain, follower pressures, Newton (PETSc SNES)")
-def _finite(scene, model, mesh, x, h0, slices, adapter) -> Wall:
+def _finite(scene, model, mesh, x, h0, slices, adapter, contact) -> Wall:
     # the linear adapter's geometry and load map over the Newton-solved model (nothing of the
     # nonlinear model goes to the disk cache: wall/finite.py)
     from .finite import FiniteFEWall
@@ -180,7 +226,11 @@ def _finite(scene, model, mesh, x, h0, slices, adapter) -> Wall:
 
     w = scene.wall
     hyper = HyperelasticModel(mesh, make_material(w.material, w.E, w.nu), element=w.element, options=w.petsc_options)
-    return FiniteFEWall(model, hyper, x, h0, slices, **adapter)
+    if contact is None:
+        return FiniteFEWall(model, hyper, x, h0, slices, **adapter)
+    from .plate import PlateFiniteFEWall
+
+    return PlateFiniteFEWall(model, hyper, x, h0, slices, contact_solver=contact, **adapter)
 
 
 def wall_entries(wall_section) -> tuple:
@@ -192,9 +242,17 @@ def wall_entries(wall_section) -> tuple:
 
 def wall_capabilities(wall_section) -> frozenset:
     """The capabilities of the wall a [wall] section builds, from the entries' declarations."""
+    return _combined(wall_entries(wall_section))
+
+
+def _combined(entries) -> frozenset:
+    """What the entries provide together: the union of their ``provides`` less what any of them
+    withdraws (``extra["withdraws"]``: the plate contact makes the linear wall nonlinear)."""
     out: set = set()
-    for entry in wall_entries(wall_section):
+    for entry in entries:
         out |= entry.provides
+    for entry in entries:
+        out -= set(entry.extra.get("withdraws", ()))
     return frozenset(out)
 
 
@@ -208,8 +266,7 @@ def wall_choices() -> list[tuple[str, frozenset]]:
             options = [o + [(key, sub)] for o in options for sub in SUB_CHOICES[key].entries()]
         for combo in options:
             text = ", ".join([f"wall.model = {entry.name!r}"] + [f"wall.{k} = {e.name!r}" for k, e in combo])
-            caps = entry.provides.union(*(e.provides for _, e in combo)) if combo else entry.provides
-            out.append((text, frozenset(caps)))
+            out.append((text, _combined([entry] + [e for _, e in combo])))
     return out
 
 
