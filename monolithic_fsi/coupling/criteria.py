@@ -53,7 +53,7 @@ class ChangeTest:
 
 # The fail-fast defaults of the [coupling] keys (settings.py), measured: docs/coupling.md, "Failing
 # fast" (the residual histories and march counts of the converging steps, validation/bench_failfast.py).
-DIVERGENCE_FACTOR = 10.0  # coupling.divergence_factor
+DIVERGENCE_FACTOR = 100.0  # coupling.divergence_factor
 STAGNATION_WINDOW = 25  # coupling.stagnation_window
 DIVERGENCE_RUN = 2  # the iterations in a row above divergence_factor x the first that make a divergence
 STAGNATION_RATIO = 0.5  # the fall of max |R| (smallest against smallest before) a stagnation window must bring

@@ -57,9 +57,9 @@ CATALOGUE = {
     "divergence_factor": param(DIVERGENCE_FACTOR, f"every method but segregated: a load step whose max abs(R) is "
                                f"above this multiple of its first on {DIVERGENCE_RUN} iterations in a row (or is not "
                                "finite) is stopped as diverged (0 = never)", lo=0,
-                               source="measured: a converging step rose above 10 x its first on one iteration at "
-                                      "most (IQN-ILS restarts), failing ones on up to 55 in a row, docs/coupling.md "
-                                      "(Failing fast)"),
+                               source="measured: no converging step of the stability cases stayed above 100 x its "
+                                      "first for two iterations (IQN-ILS recovers from single ones, up to 3e8 x; qn "
+                                      "stayed above 10 x for 13), docs/coupling.md (Failing fast)"),
     "stagnation_window": param(STAGNATION_WINDOW, "every method but segregated: a load step whose smallest max "
                                f"abs(R) of the last this many iterations is not below {STAGNATION_RATIO:g} of the "
                                "smallest before them is stopped as stagnated (0 = never)", lo=0, hi=100000,
