@@ -210,3 +210,30 @@ def test_a_cut_goes_on_from_the_sub_steps_it_solved():
     with pytest.raises(SolverError):
         solve_ramp(pb, [STEP], settings, solver=Recording(make_solver(settings).settings))
     assert solved == [(100.0, False), (50.0, True), (100.0, False), (75.0, False)]
+
+
+def test_a_closure_met_on_the_way_names_the_failed_load_step():
+    # at the full increment the map converges to a state through the plate (a strong suction
+    # C below Pe = 100 Pa: the floored gap holds it there), at the halves it has no fixed point
+    # (a jump): the halves stop as stagnated, and the load step is reported as closed, with the
+    # closure's reason, the stagnations listed after it
+    class ClosingOrJumping(LinearFlow):
+        def _solution(self, x, h, Pe):
+            if Pe > 75.0:
+                self.jump = 0.0
+                sol = super()._solution(x, h, Pe)
+                sol.p[:] -= 1e5
+                return sol
+            self.jump = 2000.0
+            return super()._solution(x, h, Pe)
+
+    x = np.linspace(0.0, 0.01, NX)
+    h0 = np.full((NS, NX), 1e-3)
+    pb = CoupledProblem(ClosingOrJumping(h0, a=0.5 * K, d_jump=-1e-5), SpringWall(x, h0, K), h_floor=1e-6)
+    settings = coupling_settings(method="aitken", cv=1e-12, stagnation_window=5, max_cuts=2, max_iterations=100)
+    with pytest.raises(SolverError) as info:
+        solve_ramp(pb, [STEP], settings)
+    msg = str(info.value)
+    assert "load step 1 (Pe = 100 Pa) gap closed after 2 cut(s)" in msg
+    assert "closure with 1 sub-step(s)" in msg and msg.count("stagnated: max|R| fell by less than a factor 2") == 2
+    assert info.value.reason == "gap closed"
