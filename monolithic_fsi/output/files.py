@@ -413,20 +413,28 @@ def tube_law_rows(result) -> list[list]:
     return rows
 
 
+def _write_study(out_dir: Path, scene, suffix: str, kind: str, state: dict, data: dict, units: dict,
+                 header: list, rows, plot) -> list[Path]:
+    """One closure study's set SCENE_suffix in ``out_dir``: the JSON (schema monolithic_fsi.kind),
+    the CSV (``rows()``) and the plot (``plot(path)``, or None for none), as [output] asks."""
+    name = f"{scene.name}_{suffix}"
+    with FileSet(out_dir, name, manifest(scene, **state)) as fs:
+        if scene.output.json:
+            atomic_write_json(fs.staging / f"{name}.json", document(kind, scene, {"scene": scene.name, **data}, units))
+        if scene.output.csv:
+            atomic_write_csv(fs.staging / f"{name}.csv", header, rows())
+        if scene.output.png and plot is not None:
+            plot(fs.staging / f"{name}.png")
+    return fs.committed
+
+
 def write_tube_law(result, scene, out_dir: Path) -> list[Path]:
     """JSON (schema monolithic_fsi.closure_tube_law), CSV and plot of a tube law, as the set
     SCENE_tube_law in ``out_dir``."""
-    name = f"{scene.name}_tube_law"
-    with FileSet(out_dir, name, manifest(scene, complete=not result.failed, stopped=result.stopped)) as fs:
-        if scene.output.json:
-            atomic_write_json(fs.staging / f"{name}.json",
-                              document("closure_tube_law", scene, {"scene": scene.name, **result.to_dict()},
-                                       TUBE_LAW_UNITS))
-        if scene.output.csv:
-            atomic_write_csv(fs.staging / f"{name}.csv", TUBE_LAW_HEADER, tube_law_rows(result))
-        if scene.output.png and result.points:
-            plots.tube_law(result, fs.staging / f"{name}.png", scene.name, plots.changes(scene))
-    return fs.committed
+    plot = (lambda path: plots.tube_law(result, path, scene.name, plots.changes(scene))) if result.points else None
+    return _write_study(out_dir, scene, "tube_law", "closure_tube_law",
+                        dict(complete=not result.failed, stopped=result.stopped), result.to_dict(), TUBE_LAW_UNITS,
+                        TUBE_LAW_HEADER, lambda: tube_law_rows(result), plot)
 
 
 def flow_curve_rows(result) -> list[list]:
@@ -437,18 +445,10 @@ def flow_curve_rows(result) -> list[list]:
 def write_flow_curve(result, scene, out_dir: Path) -> list[Path]:
     """JSON (schema monolithic_fsi.closure_flow_curve), CSV and plot of a pressure-flow curve, as
     the set SCENE_flow_curve in ``out_dir``."""
-    name = f"{scene.name}_flow_curve"
-    with FileSet(out_dir, name, manifest(scene, complete=not result.curve.stopped,
-                                         stopped=result.curve.stopped)) as fs:
-        if scene.output.json:
-            atomic_write_json(fs.staging / f"{name}.json",
-                              document("closure_flow_curve", scene, {"scene": scene.name, **result.to_dict()},
-                                       FLOW_CURVE_UNITS))
-        if scene.output.csv:
-            atomic_write_csv(fs.staging / f"{name}.csv", FLOW_CURVE_HEADER, flow_curve_rows(result))
-        if scene.output.png:
-            plots.flow_curve(result, fs.staging / f"{name}.png", scene.name, plots.changes(scene))
-    return fs.committed
+    return _write_study(out_dir, scene, "flow_curve", "closure_flow_curve",
+                        dict(complete=not result.curve.stopped, stopped=result.curve.stopped), result.to_dict(),
+                        FLOW_CURVE_UNITS, FLOW_CURVE_HEADER, lambda: flow_curve_rows(result),
+                        lambda path: plots.flow_curve(result, path, scene.name, plots.changes(scene)))
 
 
 def pcrit_rows(result) -> list[list]:
@@ -461,14 +461,8 @@ def pcrit_rows(result) -> list[list]:
 def write_pcrit(result, scene, out_dir: Path) -> list[Path]:
     """JSON (schema monolithic_fsi.closure_pcrit), CSV (one row per evaluation) and plot of a
     critical-pressure search, as the set SCENE_pcrit in ``out_dir``."""
-    name = f"{scene.name}_pcrit"
-    with FileSet(out_dir, name, manifest(scene, complete=not result.failed, status=result.status)) as fs:
-        if scene.output.json:
-            atomic_write_json(fs.staging / f"{name}.json",
-                              document("closure_pcrit", scene, {"scene": scene.name, **result.to_dict()},
-                                       PCRIT_UNITS))
-        if scene.output.csv:
-            atomic_write_csv(fs.staging / f"{name}.csv", PCRIT_HEADER, pcrit_rows(result))
-        if scene.output.png and result.evaluations:
-            plots.critical_pressure(result, fs.staging / f"{name}.png", scene.name, plots.changes(scene))
-    return fs.committed
+    plot = ((lambda path: plots.critical_pressure(result, path, scene.name, plots.changes(scene)))
+            if result.evaluations else None)
+    return _write_study(out_dir, scene, "pcrit", "closure_pcrit",
+                        dict(complete=not result.failed, status=result.status),
+                        result.to_dict(), PCRIT_UNITS, PCRIT_HEADER, lambda: pcrit_rows(result), plot)
