@@ -205,8 +205,13 @@ def test_slow_ramp_converges_to_the_coupled_quasi_static_curve(cheap_reduced):
 
 def test_onset_consistency_growth_rates(cheap_reduced):
     """Below and above the predicted onset (zeta = 0.02): the time integration of a perturbed
-    equilibrium decays resp. grows at the rate of the leading eigenvalue."""
-    from scipy.signal import argrelmax
+    equilibrium decays resp. grows at the rate of the leading eigenvalue. The leading pair is 5 rad/s
+    from the next (a beat of 1.2 s, longer than the run), so the rate is read off the response's
+    projection on the leading mode: eta = w^H x with w the left eigenvector of the linearized system
+    x' = A x (x = (q - q_eq, v)), for which |eta(t)| = |eta(0)| exp(Re(lambda) t) exactly; what is left
+    is the integrator's error (rtol 1e-5) and the nonlinearity at a 1e-6 perturbation, both far below
+    the 5 % allowed."""
+    import scipy.linalg as sla
 
     scene, dyn0, red, _ = cheap_reduced
     dyn = Dynamics(**{**dyn0.__dict__, "zeta": 0.02})
@@ -216,16 +221,22 @@ def test_onset_consistency_growth_rates(cheap_reduced):
         assert onset is not None and onset.kind == "flutter"
         for Pe in (0.5 * onset.Pe, min(onset.Pe + 150.0, 400.0)):
             q, _ = red.equilibrium(Pe)
-            lam, _, _ = red.eigenvalues(q, Pe)
+            lam, Fq, Fv = red.eigenvalues(q, Pe)
+            m = red.m
+            A = np.zeros((2 * m, 2 * m))
+            A[:m, m:] = np.eye(m)
+            A[m:, :m] = -(np.diag(red.Kq) - Fq) / red.Mq[:, None]
+            A[m:, m:] = -(np.diag(red.Cq) - Fv) / red.Mq[:, None]
+            mu, W = sla.eig(A, left=True, right=False)
+            w = W[:, np.argmin(np.abs(mu - lam[0]))]
             J = red.jacobian(q, 0 * q, Pe)
             r = integrate_second_order(red.Mq, red.Cq, red.Kq, lambda t, a, b: red.force(a, b, Pe), (0.0, 0.25),
                                        q + 1e-6, None, force_jacobian=lambda t, a, b: J, rtol=1e-5, atol=1e-12)
-            amp = np.linalg.norm((r.q - q) * np.sqrt(red.Kq), axis=1)
-            pk = argrelmax(amp)[0]
-            pk = pk[r.t[pk] > 0.08]
-            rate = np.polyfit(r.t[pk], np.log(amp[pk]), 1)[0]
+            eta = np.hstack([r.q - q, r.v]) @ w.conj()
+            keep = r.t > 0.02
+            rate = np.polyfit(r.t[keep], np.log(np.abs(eta[keep])), 1)[0]
             assert np.sign(rate) == np.sign(lam[0].real)
-            assert abs(rate - lam[0].real) < 0.15 * abs(lam[0].real) + 2.0, (Pe, rate, lam[0])
+            assert abs(rate - lam[0].real) < 0.05 * abs(lam[0].real) + 0.1, (Pe, rate, lam[0])
     finally:
         red.dyn, red.Cq = dyn0, red.basis.damping(dyn0)
 

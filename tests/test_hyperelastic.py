@@ -22,7 +22,7 @@ from monolithic_fsi.scene import load_scene
 from monolithic_fsi.wall import hyperelastic as H
 from monolithic_fsi.wall.elasticity import Material, WallModel
 from monolithic_fsi.wall.mesh import ShellMeshSpec, shell_mesh
-from monolithic_fsi.wall.registry import FINITE_MATERIALS, KINEMATICS
+from monolithic_fsi.wall.registry import FINITE_MATERIALS, FINITE_SOLVERS, KINEMATICS
 from monolithic_fsi.wall.capabilities import LinearResponse, Prestressed
 
 E_LATEX, NU_FE = 1.68e6, 0.499
@@ -50,6 +50,7 @@ def random_state(model, rng, scale=1e-5):
 
 def test_materials_are_the_scene_choices_and_bad_input_is_refused():
     assert tuple(H.MATERIALS) == FINITE_MATERIALS
+    assert H.NONLINEAR_SOLVERS == FINITE_SOLVERS
     assert KINEMATICS.names() == ("small", "finite")
     assert load_scene().wall.kinematics == "small"  # the fast path stays the default
     for name, cls in H.MATERIALS.items():
@@ -305,6 +306,23 @@ def test_newton_that_cannot_converge_raises_solver_error_with_reason_and_history
     assert err.reason.startswith("DIVERGED") and len(err.history) >= 2
     assert np.all(np.isfinite(err.history)) and "residual history" in str(err)
     assert hy.state is hy.unloaded  # nothing half-solved was kept
+
+
+def test_a_solve_that_keeps_cutting_stops_at_its_newton_budget():
+    """Newton capped at 2 iterations an increment cannot reach 700 Pa from the unloaded wall in one
+    increment (it needs 5: test above), so the continuation cuts; with a budget of 6 iterations the
+    solve stops at the first failed increment past it, with the reason and the history, long before
+    its max_cuts (10) would."""
+    hy = H.HyperelasticModel(shell_mesh(paper_mesh_spec()), H.make_material("neo_hookean", E_LATEX, NU_FE), "q2q1",
+                             options={"snes_max_it": "2"})
+    hy.newton_budget = 6
+    with pytest.raises(SolverError) as info:
+        hy.solve(700.0)
+    err = info.value
+    assert err.reason == "wall Newton budget" and "budget of 6 iterations" in str(err)
+    assert len(err.history) >= 2 and np.all(np.isfinite(err.history))
+    assert hy.counts["newton"] < 6 + 2 + 1  # the budget, plus at most one increment's iterations
+    assert hy.state is hy.unloaded
 
 
 def test_continuation_cuts_the_load_and_keeps_the_solution():

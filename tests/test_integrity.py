@@ -266,7 +266,7 @@ def test_the_entry_of_another_key_under_this_name_is_rebuilt_with_a_warning(tmp_
     """Another wall's entry (whole, its own digest valid) copied over this wall's: refused by the
     key it holds, with an IntegrityWarning (the default)."""
     mesh = shell_mesh(paper_mesh_spec(**SMALL))
-    soft = E.Material(1.2e6, 0.45)
+    soft = E.Material(1.2e6, 0.4)  # another nu: another wall (E alone is not in the key: docs/speed.md)
     clean = _solve(_build(mesh, soft))
     cache = WallCache(tmp_path)
     latex = _build(mesh, cache=cache)

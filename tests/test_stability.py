@@ -4,22 +4,29 @@ stated outcome.
 Every (case, method) states what must happen (``EXPECT``):
 
 * ``Converges()``: the ramp converges, the result passes the physical checks (``check_physics``),
-  and at every load step A_c agrees with the case's tight solution (the reference method at
-  cv / 1000) within what the step's own residual allows: the error of an accepted state d with
+  and at every load step A_c agrees with the case's tight solution (its reference method at
+  cv / 100; at cv itself, from another method, where no method reaches cv / 100: Case) within what
+  the step's own residual allows: the error of an accepted state d with
   residual R = d - G(d) is d - d* = (I - G')^-1 R, so |dA_c| <= W (max|R| + max|R_ref|) / (1 - rho)
   with rho = LOOP_GAIN bounding the loop gain of the coupling (its spectral radius; measured 0.41
   on the default replica and 0.67 on a soft wall, docs/coupling.md). For every method but the
   paper's scheme max|R| < cv; the paper's scheme reports the residual of the state it accepts.
 * ``Stops(step, kind, reason)``: a SolverError whose message names the load step ``step``, says
-  "gap closed" or "did not converge" (``kind``), and whose reason contains ``reason``; the steps
-  solved before it are finite.
+  "gap closed" or "did not converge" (``kind``), and whose reason contains ``reason`` (PETSc's
+  converged reason, the flow solver's, or the progress test's "stagnated" / "diverged",
+  coupling/criteria.py); the steps solved before it are finite. A stagnation is the right verdict
+  where a method's max |R| cannot fall below cv: a Picard-like iteration whose loop gain nears 1
+  (the flow limiting at the throat), a quasi-Newton cycle, or a map whose noise there is about cv.
 * ``Rejected(key)``: an InputError naming ``key`` before anything is computed.
 * ``Sensitive(step)``: the few pairs measured to flip between converging and stopping when the
   replica's gap is summed in another order (a 1-ulp change): at Pe = +-3000 Pa the flow solver's
   automatic fallback re-marches a slice with a stronger Peclet limiter on some iterates (another
   discretization), the fixed-point map jumps by about 3e-5 m, and whether a method reaches
-  cv = 1e-6 m is decided by round-off. Either outcome is accepted, each clean: converged with the physical checks, or stopped
-  at load step ``step`` (docs/stability.md).
+  cv = 1e-6 m is decided by round-off. Either outcome is accepted, each clean: converged with the
+  physical checks and, where a reference method converged too, its agreement; or stopped at load
+  step ``step`` (docs/stability.md).
+* ``Case.known_bug``: pairs whose stated outcome is the right one but not yet the package's (a
+  strict xfail, reported; it fails once the package is mended, to drop the mark).
 
 Never NaN, never a hang: no wall clock is used; every loop is bounded (coupling.max_iterations,
 coupling.max_cuts, the flow solvers' own caps). Any other exception escaping the solver fails.
@@ -34,7 +41,7 @@ from __future__ import annotations
 
 import sys
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pytest
@@ -66,29 +73,40 @@ class Converges:
 class Stops:
     step: int | tuple[int, ...]  # the load step named (one of them, where measured to depend on round-off)
     kind: str | tuple[str, ...]  # "gap closed" or "did not converge" (or either, likewise)
-    reason: str = ""
+    reason: str | tuple[str, ...] = ""  # contained in the error's reason (one of them, likewise)
 
     def steps(self) -> tuple[int, ...]:
-        return self.step if isinstance(self.step, tuple) else (self.step,)
+        return _tuple(self.step)
 
     def kinds(self) -> tuple[str, ...]:
-        return self.kind if isinstance(self.kind, tuple) else (self.kind,)
+        return _tuple(self.kind)
+
+    def reasons(self) -> tuple[str, ...]:
+        return tuple(r for r in _tuple(self.reason) if r)
 
     def __str__(self):
         return (f"stops at step {' or '.join(map(str, self.steps()))}: {' or '.join(self.kinds())}"
-                + (f" ({self.reason})" if self.reason else ""))
+                + (f" ({' or '.join(self.reasons())})" if self.reasons() else ""))
+
+
+def _tuple(x) -> tuple:
+    return x if isinstance(x, tuple) else (x,)
 
 
 @dataclass(frozen=True)
 class Sensitive:
     """A pair measured to flip between converging and stopping under a round-off perturbation (the
     replica gap summed in another order, 1 ulp): either is accepted, and each must be clean. It
-    converges (passing the physical checks) or stops at load step ``step``."""
+    converges (passing the physical checks) or stops at load step ``step`` (one of them, where the
+    stop was measured at more than one)."""
 
-    step: int
+    step: int | tuple[int, ...]
+
+    def steps(self) -> tuple[int, ...]:
+        return _tuple(self.step)
 
     def __str__(self):
-        return f"converges or stops at step {self.step} (round-off sensitive)"
+        return f"converges or stops at step {' or '.join(map(str, self.steps()))} (round-off sensitive)"
 
 
 @dataclass(frozen=True)
@@ -105,23 +123,41 @@ CLOSED_AT_REST = Stops(1, "gap closed", "gap closed")
 
 @dataclass(frozen=True)
 class Case:
+    """One extreme case: its overrides of BASE and the stated outcome of every method.
+
+    The tight solution of a case that converges is that of the first method of ``reference``
+    that converges at cv / ``ref_factor`` (the later ones stand in where an earlier one is round-off
+    sensitive). At ref_factor = 1 a method is never its own reference (the same ramp at the same
+    tolerance would agree with itself by construction): it is checked against the next one.
+
+    ``known_bug``: method -> what is wrong, for pairs whose stated (right) outcome the package does
+    not give yet: a strict xfail, so that the test says so when the package is mended."""
+
     overrides: tuple[str, ...]
     expect: dict  # method -> outcome; "*": every other method
     fast: tuple[str, ...] = ()  # the methods of the fast set
-    reference: str = "anderson"  # the method of the tight solution (cases that converge)
+    reference: str | tuple[str, ...] = "anderson"  # the methods of the tight solution (cases that converge)
     ref_factor: float = REF_FACTOR  # its cv is coupling.cv / ref_factor
+    known_bug: dict = field(default_factory=dict)
 
     def outcome(self, method: str):
         return self.expect.get(method, self.expect["*"])
 
+    def references(self, method: str) -> tuple[str, ...]:
+        """The reference methods for checking ``method``, in order of preference."""
+        return tuple(r for r in _tuple(self.reference) if not (r == method and self.ref_factor == 1))
 
-def _c(overrides, expect, fast=(), reference="anderson", ref_factor=REF_FACTOR):
+
+def _c(overrides, expect, fast=(), reference="anderson", ref_factor=REF_FACTOR, known_bug=None):
     return Case(tuple(overrides), expect if isinstance(expect, dict) else {"*": expect}, tuple(fast), reference,
-                ref_factor)
+                ref_factor, dict(known_bug or {}))
 
 
 DNC = "did not converge"
 CLOSED = "gap closed"
+# the progress test's verdict (criteria.ProgressTest): max |R| not below half its smallest within
+# coupling.stagnation_window iterations; a SNES reports it as DIVERGED_USER (stagnated: ...)
+STAGNATED = "stagnated"
 # the cases that close the gap are those of the wall without an obstacle, whose closing state is a
 # failed step (the wall on the plate makes it a result: tests/test_closure.py, docs/closure.md)
 NO_CONTACT = "wall.contact='none'"
@@ -130,30 +166,63 @@ CASES: dict[str, Case] = {
     "Pe = 0 exactly (ramp of 3 equal steps)": _c(["loading.Pe_max=0", "loading.steps=3"], OK, ("iqnils",)),
     "Pe to 3000 Pa": _c(["loading.Pe_max=3000", "loading.steps=6"], {
         # newtonls: stopped at step 6 on one machine, converged on another (the same code): round-off
-        "*": OK, "nrichardson": Stops(6, DNC, "DIVERGED_MAX_IT"), "newtonls": Sensitive(6),
+        "*": OK, "newtonls": Sensitive(6),
+        # nonlinear Richardson (Picard's iteration with a line search) cycles on the map's jumps (~3e-5 m,
+        # below): its max |R| swings between 7e-6 and 1e-4 m every 6-7 iterations, never near cv =
+        # 1e-6 m, so a stagnation is the right verdict (it spent the 60-iteration cap before the
+        # progress test)
+        "nrichardson": Stops(6, DNC, STAGNATED),
         "newtontr": Stops(6, DNC, "DIVERGED_TR_DELTA"), "iqnils": Sensitive(6), "anderson": Sensitive(6),
         "qn": Sensitive(6), "monolithic": Sensitive(6)},
-        # no method reaches cv / 100 at Pe = 3000 Pa (the map jumps by ~3e-5 m there): the reference is
-        # Aitken's solution at cv itself, and the bound uses both residuals
-        reference="aitken", ref_factor=1.0),
+        # no method reaches cv / 100 at Pe = 3000 Pa (the map jumps by ~3e-5 m there; Aitken at cv / 100
+        # stagnates at 6e-6 m): the reference is Aitken's solution at cv itself (ngmres's for Aitken), and
+        # the bound uses both residuals
+        reference=("aitken", "ngmres"), ref_factor=1.0),
     "Pe < Ps (Ps = 500, Pe 0-200: reversed flow)": _c(
         ["loading.outlet='constant'", "loading.Ps=500", "loading.Pe_max=200"], OK, ("segregated", "iqnils")),
     "Pe = Ps = 300 (no flow)": _c(
         ["loading.outlet='constant'", "loading.Ps=300", "loading.Pe_max=300", "loading.steps=1"], OK, ("iqnils",)),
+    # suction at the inlet: the throat narrows to A_c ~ 1.0e-5 m^2 and the flux saturates at about
+    # -5.4e-4 m^3/s (flow limitation); near -1800 and -2400 Pa the map is noisy at about cv (the
+    # methods at cv / 100 all stagnate at -1800 Pa, at 4e-7 m and above), so round-off decides there
     "Pe = -3000 Pa (reversed, Ps = 0)": _c(
         ["loading.outlet='constant'", "loading.Ps=0", "loading.Pe_max=-3000", "loading.steps=6"], {
-            "*": Stops(4, DNC), "segregated": Stops(3, DNC, "line search"), "aitken": Stops(4, DNC, "iteration cap"),
-            "nrichardson": Stops(3, DNC, "line search"), "qn": Stops(4, DNC, "line search"),
-            "newtonls": Stops(4, DNC, "DIVERGED_LINE_SEARCH"), "newtontr": Stops(4, DNC, "DIVERGED_TR_DELTA"),
-            "iqnils": Sensitive(4), "anderson": Sensitive(4), "monolithic": Sensitive(4)}),
+            "*": Stops(4, DNC),
+            # the paper's scheme runs through, accepting load steps 2-6 at its it = 6 cap as the paper does
+            # (their max |R| 2e-6 m at -600 Pa, 2.6e-4 to 4.6e-4 m beyond): its states are not solutions
+            # (A_c at -1200 Pa 9 % below the converged methods'), and the check holds it to the bound of
+            # its own residual; it stopped before where one iterate's flow solve failed in RNSP's line search
+            "segregated": OK,
+            # Aitken's relaxed Picard: max |R| wanders between 4e-6 and 1.5e-5 m at -1800 Pa (the noise)
+            "aitken": Stops(4, DNC, STAGNATED),
+            # Picard with a line search where the throat limits the flow: max |R| falls by about 7 % an
+            # iteration at best (from 1.2e-4 to 4.5e-5 m over the last halving's 25 iterations)
+            "nrichardson": Stops(3, DNC, STAGNATED),
+            "ngmres": Stops(5, DNC, STAGNATED),
+            # L-BFGS in a cycle: its max |R| repeats with a period of 6 iterations (1.1e-4 to 5.6e-4 m)
+            "qn": Stops(4, DNC, STAGNATED),
+            # converged (with 3-4 halvings) in three runs, stopped at step 5 (DIVERGED_LINE_SEARCH) in six
+            # later ones, after edits of the wall's code meant to change round-off only: sensitive as well
+            "newtonls": Sensitive(5),
+            # the trust region cannot reduce a residual held at the map's noise (7.9e-6 m at -1800 Pa):
+            # its radius collapses, or the progress test sees the stagnation first (round-off decides)
+            "newtontr": Stops(4, DNC, ("DIVERGED_TR_DELTA", STAGNATED)),
+            # converged, or stopped at step 4 (before the fail-fast changes) or 5 (iqnils and monolithic
+            # with the replica gap summed in one order or the other)
+            "iqnils": Sensitive((4, 5)), "anderson": Sensitive((4, 5)), "monolithic": Sensitive((4, 5))},
+        # no method reaches cv / 100 (above): the reference is a converged solution at cv, the first of
+        # these that converges (each round-off sensitive; anderson converged in every run measured)
+        reference=("anderson", "iqnils", "newtonls", "monolithic"), ref_factor=1.0),
     "P_ext = 0": _c(["loading.P_ext=0"], OK),
     "P_ext = 1000 Pa": _c(["loading.P_ext=1000"], OK, ("iqnils",)),
     "h_c0 = 0.1 mm (P_ext = 300)": _c(["geometry.h_c0=1e-4", NO_CONTACT], CLOSED_AT_REST, ("iqnils",)),
     "h_c0 = 0.1 mm, P_ext = 0": _c(["geometry.h_c0=1e-4", "loading.P_ext=0"], {
         "*": OK, "nrichardson": Stops(2, DNC, "DIVERGED_MAX_IT")}),
     "E = 0.1 x default": _c(["wall.E=1.68e5", NO_CONTACT], CLOSED_AT_REST, ("iqnils",)),
+    # (qn converges, in 48-58 iterations over the ramp, where it stopped at load step 2 with
+    # DIVERGED_MAX_IT before the fail-fast changes; held, as every pair, to anderson's tight solution)
     "E = 0.1 x default, P_ext = 0": _c(["wall.E=1.68e5", "loading.P_ext=0"], {
-        "*": OK, "qn": Stops(2, DNC, "DIVERGED_MAX_IT"), "newtonls": Stops((2, 4), DNC, "DIVERGED_LINE_SEARCH")}),
+        "*": OK, "newtonls": Stops((2, 4), DNC, "DIVERGED_LINE_SEARCH")}),
     "E = 10 x default": _c(["wall.E=1.68e7"], OK, ("iqnils",)),
     "nu = 0.4999": _c(["wall.nu=0.4999"], OK, ("iqnils",)),
     "nu = 0.4999, hex1 (locking)": _c(["wall.nu=0.4999", "wall.element='hex1'"], OK),
@@ -164,14 +233,20 @@ CASES: dict[str, Case] = {
     "near closure under suction, Bernoulli-Poiseuille (E/2, Pe 0 to -1500, Ps = 0)": _c(
         [SUCTION_BP, "wall.E=8.4e5", "loading.outlet='constant'", "loading.Ps=0", "loading.Pe_max=-1500",
          "loading.steps=6", NO_CONTACT], {
-            "*": Stops(4, CLOSED, "gap closed"), "nrichardson": Stops(3, DNC, "DIVERGED_MAX_IT"),
-            "qn": Stops(4, DNC, "DIVERGED_MAX_IT")}, ("iqnils",)),
+            # nrichardson and qn: max |R| of their solves at -600 Pa (and its halves) stays at 1e-5 to 5e-4 m,
+            # while iqnils solves -600 Pa with the gap open (A_c = 1.0e-5 m^2): a stagnation, not a closure
+            "*": Stops(4, CLOSED, "gap closed"), "nrichardson": Stops(3, DNC, STAGNATED),
+            "qn": Stops(3, DNC, STAGNATED)}, ("iqnils",)),
     "near closure under suction, RNSP (E/2, Pe 0 to -1500, Ps = 0)": _c(
         ["wall.E=8.4e5", "loading.outlet='constant'", "loading.Ps=0", "loading.Pe_max=-1500", "loading.steps=6",
          NO_CONTACT], {
-            "*": Stops(4, CLOSED, "gap closed"), "nrichardson": Stops(3, CLOSED, "gap closed"),
-            # qn: closed at step 3 on one machine, at step 4 on another (the same code): round-off
-            "qn": Stops((3, 4), CLOSED, "gap closed"), "ngmres": Stops(4, (CLOSED, DNC))}),
+            # nrichardson: every solve of load step 3 (-600 Pa and its halves down to -337.5 Pa) stagnates,
+            # at 1e-4 to 5e-4 m, where the converging methods solve -600 Pa with the gap open
+            "*": Stops(4, CLOSED, "gap closed"), "nrichardson": Stops(3, DNC, STAGNATED),
+            # qn: closed at step 3 on one machine, at step 4 on another (the same code): round-off; a
+            # stagnated solve whose last iterate is below the floor is a stagnation, not a closure (the ramp
+            # checks the convergence first), so at step 4 it may stop as stagnated
+            "qn": Stops((3, 4), (CLOSED, DNC), ("gap closed", STAGNATED)), "ngmres": Stops(4, (CLOSED, DNC))}),
     "1 slice": _c(["geometry.slices=1"], OK, ("iqnils",)),
     "20 slices": _c(["geometry.slices=20"], OK),
     "coarsest grid (3 x 8)": _c(["flow.nx=3", "flow.ny=8"], OK, ("iqnils",)),
@@ -192,7 +267,7 @@ CASES: dict[str, Case] = {
 
 # ---- running one case ---------------------------------------------------------------------------
 _BUILT: dict[str, tuple] = {}
-_REFERENCE: dict[str, list] = {}
+_REFERENCE: dict[tuple[str, str], list | None] = {}  # (case, reference method) -> its steps (None: it failed)
 
 
 def build_case(name: str):
@@ -229,13 +304,18 @@ def run_case(name: str, method: str, cv_factor: float = 1.0) -> dict:
             "cuts": sum(r.cuts for r in records)}
 
 
-def reference(name: str) -> list | None:
-    """The tight solution of a case that converges: its reference method at cv / REF_FACTOR (None
-    when it fails: the case is then not one that converges)."""
-    if name not in _REFERENCE:
-        out = run_case(name, CASES[name].reference, cv_factor=CASES[name].ref_factor)
-        _REFERENCE[name] = out["steps"] if out["status"] == "ok" else None
-    return _REFERENCE[name]
+def reference(name: str, method: str) -> tuple[str, list] | None:
+    """The tight solution to check ``method`` against on a case that converges: (the reference
+    method, its steps), the first of the case's references that converges at cv / ref_factor
+    (Case.references); None when none does (the case is then not one that converges)."""
+    case = CASES[name]
+    for ref in case.references(method):
+        if (name, ref) not in _REFERENCE:
+            out = run_case(name, ref, cv_factor=case.ref_factor)
+            _REFERENCE[name, ref] = out["steps"] if out["status"] == "ok" else None
+        if _REFERENCE[name, ref] is not None:
+            return ref, _REFERENCE[name, ref]
+    return None
 
 
 # ---- checks -------------------------------------------------------------------------------------
@@ -315,17 +395,20 @@ def check_physics(out: dict, method: str) -> list[str]:
     return bad
 
 
-def agreement(out: dict, ref: list | None) -> list[str]:
+def agreement(out: dict, ref: tuple[str, list] | None) -> list[str]:
     """Load steps where A_c differs from the tight solution by more than the residuals allow."""
     if ref is None:
-        return ["the tight reference solution failed"]
+        return ["the tight reference solution failed (every reference method)"]
+    ref_method, ref_steps = ref
     W = out["scene"].geometry.duct_width
     cv = out["cv"]
     bad = []
-    for i, (s, r) in enumerate(zip(out["steps"], ref)):
+    if len(ref_steps) != len(out["steps"]):
+        bad.append(f"{len(out['steps'])} steps against the reference's {len(ref_steps)}")
+    for i, (s, r) in enumerate(zip(out["steps"], ref_steps)):
         bound = W * (s.residual + r.residual + 1e-3 * cv) / (1 - LOOP_GAIN)
         if abs(s.A_c - r.A_c) > bound:
-            bad.append(f"step {i + 1}: |dA_c| = {abs(s.A_c - r.A_c):.2e} m^2 > {bound:.2e} m^2 "
+            bad.append(f"step {i + 1}: |dA_c| = {abs(s.A_c - r.A_c):.2e} m^2 > {bound:.2e} m^2 from {ref_method}'s "
                        f"(residual {s.residual:.1e} m)")
     return bad
 
@@ -341,8 +424,8 @@ def check_error(out: dict, expect: Stops) -> list[str]:
         bad.append(f"expected '{' or '.join(expect.kinds())}': {msg[:200]}")
     if not exc.reason:
         bad.append("the SolverError has no reason")
-    elif expect.reason and expect.reason not in exc.reason and expect.reason not in msg:
-        bad.append(f"expected the reason '{expect.reason}', got {exc.reason!r}")
+    elif expect.reasons() and not any(r in exc.reason or r in msg for r in expect.reasons()):
+        bad.append(f"expected the reason '{' or '.join(expect.reasons())}', got {exc.reason!r}")
     if "nan" in msg.lower().split() or "nan" in exc.reason.lower().split():
         bad.append(f"NaN in the error: {msg[:200]}")
     for i, s in enumerate(out.get("partial") or []):  # steps solved before the failure are clean
@@ -350,6 +433,14 @@ def check_error(out: dict, expect: Stops) -> list[str]:
             if not _finite(getattr(s, key)):
                 bad.append(f"partial step {i + 1}: {key} not finite")
     return bad
+
+
+def sensitive_converged(name: str, method: str, out: dict) -> list[str]:
+    """Violations of a round-off sensitive pair that converged: the physical checks, and the
+    agreement with the case's reference where one of them converges (all of them may be round-off
+    sensitive too: then there is no converged state to compare with)."""
+    ref = reference(name, method)
+    return check_physics(out, method) + (agreement(out, ref) if ref is not None else [])
 
 
 def assert_case(name: str, method: str) -> dict:
@@ -363,11 +454,12 @@ def assert_case(name: str, method: str) -> dict:
         return out
     assert out["status"] != "input error", f"{name}: unexpected InputError {out.get('error')}"
     if isinstance(expect, Sensitive):  # either outcome, each clean
-        bad = check_physics(out, method) if out["status"] == "ok" else check_error(out, Stops(expect.step, DNC))
+        bad = sensitive_converged(name, method, out) if out["status"] == "ok" else check_error(
+            out, Stops(expect.steps(), DNC))
         assert not bad, f"{name} / {method}: " + "; ".join(bad)
     elif isinstance(expect, Converges):
         assert out["status"] == "ok", f"{name} / {method}: expected convergence, got: {str(out['error'])[:300]}"
-        bad = check_physics(out, method) + agreement(out, reference(name))
+        bad = check_physics(out, method) + agreement(out, reference(name, method))
         assert not bad, f"{name} / {method}: " + "; ".join(bad)
     else:
         assert out["status"] == "solver error", f"{name} / {method}: expected {expect}, but the ramp converged"
@@ -382,6 +474,8 @@ def _params():
     for name, case in CASES.items():
         for m in METHODS:
             marks = [] if m in case.fast else [pytest.mark.slow]
+            if m in case.known_bug:
+                marks.append(pytest.mark.xfail(strict=True, raises=AssertionError, reason=case.known_bug[m]))
             out.append(pytest.param(name, m, marks=marks, id=f"{name}-{m}"))
     return out
 
@@ -448,7 +542,9 @@ def outcome_cell(name: str, method: str, out: dict) -> str:
             cell += f", {out['cuts']} cut"
         if unconv:
             cell += f" ({unconv} unconv.)"
-        bad = check_physics(out, method) + (agreement(out, reference(name)) if isinstance(expect, Converges) else [])
+        bad = (sensitive_converged(name, method, out) if isinstance(expect, Sensitive) else
+               check_physics(out, method) + (agreement(out, reference(name, method)) if isinstance(expect, Converges)
+                                             else []))
         bad += ["expected to stop"] if isinstance(expect, Stops) else []
     else:
         msg = str(out["error"])
@@ -456,10 +552,12 @@ def outcome_cell(name: str, method: str, out: dict) -> str:
         step = msg.split(")")[0].replace("load step ", "step ").replace("(Pe = ", "Pe=")
         cell = f"{kind}: {step}); {out['error'].reason[:40]}" if msg.startswith("load step") else f"{kind}: {msg[:40]}"
         bad = (check_error(out, expect) if isinstance(expect, Stops) else
-               check_error(out, Stops(expect.step, DNC)) if isinstance(expect, Sensitive) else ["expected to converge"])
+               check_error(out, Stops(expect.steps(), DNC)) if isinstance(expect, Sensitive) else
+               ["expected to converge"])
     if bad:
-        cell = f"**UNEXPECTED** {cell} ({'; '.join(bad)[:80]})"
-    return cell
+        tag = "**KNOWN BUG**" if method in CASES[name].known_bug else "**UNEXPECTED**"
+        cell = f"{tag} {cell} ({'; '.join(bad)[:80]})"
+    return cell.replace("|", "\\|")  # (a Markdown table cell: "max|R|" in a reason)
 
 
 def main(names: list[str]) -> None:
@@ -477,7 +575,8 @@ def main(names: list[str]) -> None:
                 break
         print(f"| {name} | " + " | ".join(cells) + f" |  <!-- {t:.1f} s -->", flush=True)
         _BUILT.pop(name, None)
-        _REFERENCE.pop(name, None)
+        for key in [k for k in _REFERENCE if k[0] == name]:
+            del _REFERENCE[key]
 
 
 if __name__ == "__main__":

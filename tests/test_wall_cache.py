@@ -1,7 +1,8 @@
 """The wall's disk cache (monolithic_fsi/wall/cache.py) and its vectorized assembly (wall/assembly.py).
 
 A warm build is the cold build read back: the very same displacements, bit for bit. The cache is
-keyed by everything the entry depends on (each change is a miss), an unreadable entry is rebuilt,
+keyed by everything the entry depends on (each change is a miss; E and a translation of the mesh
+are not among them: the wall scales, tests/test_wall_scaling.py), an unreadable entry is rebuilt,
 writers that race leave one whole entry, the size stays under its cap (least recently used out).
 The vectorized assembly gives scikit-fem's own matrices (compared with its per-entry loop).
 """
@@ -58,23 +59,29 @@ def rel_diff(A, B) -> float:
 
 # --------------------------------------------------------------------------- vectorized assembly
 
-@pytest.mark.parametrize("element", ["hex1", "hex2", "q2q1"])
-def test_vectorized_assembly_equals_scikit_fems_loop(element):
-    """The matrices of WallModel against scikit-fem's per-pair loop of the same forms: the same to
-    1e-12 relative, with the same sparsity (and here, bit for bit: assembly.py says why)."""
-    mesh = shell_mesh(paper_mesh_spec(**SMALL))
-    model = build(mesh, element)
+def _loop_matrices(mesh, element, material):
+    """The matrices of scikit-fem's own per-pair loop of the wall's forms on ``mesh``."""
     ub = E.displacement_basis(mesh, element)
     if element == "q2q1":
         pb = Basis(mesh, ElementHex1(), quadrature=ub.quadrature)
-        reference = E.reference_mixed_blocks(ub, pb, LATEX)
-        got = model.mixed
-    else:
-        reference = (E.reference_stiffness_matrix(ub, LATEX),)
-        got = (model.K,)
-    for new, old in zip(got, reference):
-        assert new.shape == old.shape and rel_diff(new, old) <= 1e-12
+        return E.reference_mixed_blocks(ub, pb, material)
+    return (E.reference_stiffness_matrix(ub, material),)
+
+
+@pytest.mark.parametrize("element", ["hex1", "hex2", "q2q1"])
+def test_vectorized_assembly_equals_scikit_fems_loop(element):
+    """The matrices WallModel assembles (at E_REF on the mesh in its frame) against scikit-fem's
+    per-pair loop of the same forms on the same mesh: bit for bit (assembly.py says why); and the
+    matrices of the material's E (scaled) against the loop at that E on the scene's mesh: the same
+    to round-off (1e-12 relative: a product by E and a translation of the coordinates)."""
+    mesh = shell_mesh(paper_mesh_spec(**SMALL))
+    model = build(mesh, element)
+    unit = model.mixed_unit if element == "q2q1" else (model.K_unit,)
+    for new, old in zip(unit, _loop_matrices(model.frame, element, E.Material(E.E_REF, LATEX.nu))):
         assert same_csr(new, old)
+    scaled = model.mixed if element == "q2q1" else (model.K,)
+    for new, old in zip(scaled, _loop_matrices(mesh, element, LATEX)):
+        assert new.shape == old.shape and rel_diff(new, old) <= 1e-12
 
 
 def test_scalar_and_vector_paths_of_the_assembly_agree():
@@ -127,7 +134,8 @@ def test_warm_scene_build_gives_the_same_coupled_wall(cache):
     solves = [cold.structure_solves, warm.structure_solves]
     M0, rows0 = cold.gap_compliance(300.0)  # computed (one solve per loaded station) and stored
     M1, rows1 = warm.gap_compliance(300.0)  # read back
-    assert len(cache.entries()) == 3 and np.array_equal(M0, M1) and np.array_equal(rows0, rows1)
+    # the wall, its probe lines, the response columns at E_REF and the gap compliance at (E, P_ext)
+    assert len(cache.entries()) == 4 and np.array_equal(M0, M1) and np.array_equal(rows0, rows1)
     assert warm.structure_solves - solves[1] == cold.structure_solves - solves[0] == cold.loaded_columns().size
 
 
@@ -164,7 +172,6 @@ CHANGES = {
     "n_axial": lambda: (shell_mesh(paper_mesh_spec(**{**SMALL, "n_axial": 4})), "q2q1", LATEX, {}),
     "n_thick": lambda: (shell_mesh(paper_mesh_spec(**{**SMALL, "n_thick": 1})), "q2q1", LATEX, {}),
     "element": lambda: (shell_mesh(paper_mesh_spec(**SMALL)), "hex2", LATEX, {}),
-    "E": lambda: (shell_mesh(paper_mesh_spec(**SMALL)), "q2q1", E.Material(1.7e6, 0.45), {}),
     "nu": lambda: (shell_mesh(paper_mesh_spec(**SMALL)), "q2q1", E.Material(1.68e6, 0.4999), {}),
     "dirichlet": lambda: (shell_mesh(paper_mesh_spec(**SMALL)), "q2q1", LATEX,
                           {"dirichlet": {"clamped": "xyz", "inner": "z"}}),
@@ -173,6 +180,7 @@ CHANGES = {
 
 @pytest.mark.parametrize("what", sorted(CHANGES))
 def test_any_change_of_what_the_wall_depends_on_is_a_miss(cache, what):
+    """(E and a translation of the mesh are not among them: the wall scales, tests/test_wall_scaling.py.)"""
     base = build(shell_mesh(paper_mesh_spec(**SMALL)), cache=cache)
     mesh, element, material, kw = CHANGES[what]()
     changed = build(mesh, element, material, cache=cache, **kw)

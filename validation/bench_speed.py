@@ -137,9 +137,11 @@ def builds(args, tmp: Path) -> dict:
     build(scene)  # numba loaded, the scene's cache filled
     for r in range(args.repeats):
         cache.clear()
+        E.forget_factors()  # the factor kept in the process would spare the builds their factorization
         t0 = time.perf_counter()
         E.WallModel(mesh, material, w.element, cache=cache)
         cold.append(time.perf_counter() - t0)
+        E.forget_factors()
         t0 = time.perf_counter()
         model = E.WallModel(mesh, material, w.element, cache=cache)
         warm.append(time.perf_counter() - t0)

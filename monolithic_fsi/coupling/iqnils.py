@@ -52,7 +52,14 @@ class IQNILS:
         self.dropped = False  # whether the last solve dropped the reused columns
 
     def _step(self, current: _History, r: np.ndarray) -> np.ndarray | None:
-        """W c with c = argmin ||V c + r|| over the kept columns, or None without columns."""
+        """W c with c = argmin ||V c + r|| over the kept columns, or None without columns (a
+        least-squares problem of a few columns: on one BLAS thread, foundation.blas.one_blas_thread)."""
+        from ..foundation.blas import one_blas_thread
+
+        with one_blas_thread():
+            return self._least_squares_step(current, r)
+
+    def _least_squares_step(self, current: _History, r: np.ndarray) -> np.ndarray | None:
         V = current.V + [v for h in reversed(self._past) for v in h.V]
         W = current.W + [w for h in reversed(self._past) for w in h.W]
         if not V:

@@ -21,18 +21,24 @@ linear algebra:
                      gap stations inside the window, a few hundred, is factorized).
 
 Applying J^-1 costs one wall solve and two gap evaluations, no march; building B costs one
-model solve per gap station. Safeguards: the loop gain M B is capped at a spectral radius of
-0.8 (a model that believes the coupling unstable turns the Newton step around), and a step
-changes no gap by more than 30 %. How close the model's loop gain is to the real flow's, and
-where it saves iterations and where it costs them (the default replica, a soft wall, a
-near-critical spring window), is measured in docs/coupling.md; on a soft wall it helps only
-because the trust test (below) keeps it out of the steps that start far from their solution.
+model solve per gap station. B is sparse (a station's pressure moves with its own gap and,
+through the flux, with the throat's: one entry per column and one full column per slice), so M B
+is formed as a sparse product; the dense algebra left (the LU of I - M B, the power iteration of
+its spectral radius, the solves) runs on one BLAS thread (``one_blas_thread``). Safeguards: the
+loop gain M B is capped at a spectral radius of 0.8 (a model that believes the coupling unstable
+turns the Newton step around), and a step changes no gap by more than 30 %. How close the
+model's loop gain is to the real flow's, and where it saves iterations and where it costs them
+(the default replica, a soft wall, a near-critical spring window), is measured in
+docs/coupling.md; on a soft wall it helps only because the trust test (below) keeps it out of the
+steps that start far from their solution.
 """
 from __future__ import annotations
 
 import numpy as np
 import scipy.linalg as la
+import scipy.sparse as sp
 
+from ..foundation.blas import one_blas_thread
 from ..fluid.base import Fluid
 from ..fluid.recovery import model_sensitivity, recovery_flow, recovery_of
 from .problem import CoupledProblem, LoadStep
@@ -71,6 +77,7 @@ class ModelJacobian:
         self.shape = problem.wall.pressure_shape
         self.columns = problem.wall.loaded_columns()
         self._factor = None
+        self._no_flow = False  # the model's step has no pressure drop (B = 0, J = I)
         self.updates = 0
         self.kappa = np.zeros(self.shape[0])  # pressure recovery per slice (0: the free jet)
         self.max_gap_change = 0.3  # largest relative gap change of one model step
@@ -85,9 +92,25 @@ class ModelJacobian:
         M, rows = self.problem.wall.gap_compliance(step.P_ext)
         ns, nx = self.shape
         h = self.problem.admissible_gap(d)
+        self._rows = rows
+        self._no_flow = step.Pe == step.Ps
+        if self._no_flow:
+            # no pressure drop, no flow: the pressure is Pe whatever the gap, B = 0 and J = I
+            # exactly (what the sensitivities and the LU of I would give, without computing them)
+            self.gain_scale, self.loop_gain = 1.0, 0.0
+            self._B = sp.csr_matrix((self.columns.size, rows.size))
+            self._Bq = np.zeros((ns, rows.size))
+            self._factor = None
+            self._d = d.copy()
+            self._h = self.problem.wall.gap(d, check=False)
+            self.updates += 1
+            return
         if flow is not None and np.any(flow.q):
             self.kappa = recovery_of(self.problem.x, h, flow.p, flow.q, self.fluid, self.friction)
-        B = np.zeros((self.columns.size, rows.size))  # d p[columns] / d h[rows]
+        # B = d p[columns] / d h[rows], block diagonal by slice and sparse within a block (a
+        # station's pressure moves with its own gap and, through the flux, with the throat's): its
+        # non-zero entries only, so that the loop gain M B is a sparse product
+        entries, at_row, at_col = [], [], []
         Bq = np.zeros((ns, rows.size))  # d q_k / d h[rows]
         col_slice, col_x = np.divmod(self.columns, nx)
         row_slice, row_x = np.divmod(rows, nx)
@@ -97,19 +120,29 @@ class ModelJacobian:
             if rk.size and ck.size:
                 Sk, gk = model_sensitivity(self.problem.x, h[k], step.Pe, step.Ps, self.fluid, self.kappa[k], row_x[rk],
                                            friction=self.friction)
-                B[np.ix_(ck, rk)] = Sk[col_x[ck]]
+                block = Sk[col_x[ck]]
+                i, j = np.nonzero(block)
+                entries.append(block[i, j])
+                at_row.append(ck[i])
+                at_col.append(rk[j])
                 Bq[k, rk] = gk
-        self._rows = rows
-        loop = M @ B  # the loop gain: gap change per gap change through flow and wall
-        rho = spectral_radius(loop)
-        # The model overestimates the gain near the critical coupling (on a soft local-spring
-        # window it believes a stable coupling unstable: docs/coupling.md), and such a model
-        # turns the Newton step around. Its gain is capped at rho_max.
-        self.gain_scale = min(1.0, self.rho_max / rho) if rho > 0 else 1.0
-        self.loop_gain = rho
-        self._B = B * self.gain_scale
-        self._Bq = Bq * self.gain_scale
-        self._factor = la.lu_factor(np.eye(rows.size) - loop * self.gain_scale)
+        B = sp.csr_matrix((np.concatenate([np.zeros(0)] + entries),
+                           (np.concatenate([np.zeros(0, int)] + at_row), np.concatenate([np.zeros(0, int)] + at_col))),
+                          shape=(self.columns.size, rows.size))
+        # the loop gain: gap change per gap change through flow and wall; (B^T M^T)^T sums each
+        # entry over the non-zero entries of a column of B only (M^T made C-contiguous: scipy's
+        # product with a Fortran-ordered operand takes a path twenty times slower)
+        loop = (B.T.tocsr() @ np.ascontiguousarray(M.T)).T
+        with one_blas_thread():
+            rho = spectral_radius(loop)
+            # The model overestimates the gain near the critical coupling (on a soft local-spring
+            # window it believes a stable coupling unstable: docs/coupling.md), and such a model
+            # turns the Newton step around. Its gain is capped at rho_max.
+            self.gain_scale = min(1.0, self.rho_max / rho) if rho > 0 else 1.0
+            self.loop_gain = rho
+            self._B = B * self.gain_scale
+            self._Bq = Bq * self.gain_scale
+            self._factor = la.lu_factor(np.eye(rows.size) - loop * self.gain_scale)
         self._d = d.copy()
         self._h = self.problem.wall.gap(d, check=False)  # the gap at the model's state
         self.updates += 1
@@ -134,19 +167,25 @@ class ModelJacobian:
         fraction of the gap away from its solution (the first flowing step on a soft wall) is
         beyond the reach of the linear model, and the chord model built there diverges; the steps
         of the default scene start close enough to use it (measured: docs/coupling.md)."""
-        h = self.problem.wall.gap(d, check=False)
-        dh = self.problem.wall.gap(d - R, check=False) - h
+        wall = self.problem.wall
+        # the gap at the model's own state is known (StepPreconditioner asks at that state)
+        h = self._h if self.updates and np.array_equal(d, self._d) else wall.gap(d, check=False)
+        dh = wall.gap(d - R, check=False) - h
         return bool(np.max(np.abs(dh) / np.maximum(h, 1e-300)) <= self.trust_gap_change)
 
     def _solve(self, r: np.ndarray) -> np.ndarray:
         wall = self.problem.wall
-        scale = max(float(np.max(np.abs(r))), 1e-300)
-        t = 1e-7 / scale  # P r by a difference over a 1e-7 m displacement (the gap is nearly linear)
-        Pr = (wall.gap(self._d + t * r, check=False) - self._h).ravel() / t
-        y = self._B @ la.lu_solve(self._factor, Pr[self._rows])
+        if self._no_flow:
+            y = np.zeros(self.columns.size)  # B = 0
+        else:
+            scale = max(float(np.max(np.abs(r))), 1e-300)
+            t = 1e-7 / scale  # P r by a difference over a 1e-7 m displacement (the gap is nearly linear)
+            Pr = (wall.gap(self._d + t * r, check=False) - self._h).ravel() / t
+            with one_blas_thread():
+                y = self._B @ la.lu_solve(self._factor, Pr[self._rows])
         p = np.zeros(self.shape[0] * self.shape[1])
         p[self.columns] = y
-        return r + wall.response(p.reshape(self.shape))
+        return r + wall.model_response(p.reshape(self.shape))
 
     def model_flux(self, d: np.ndarray, step: LoadStep) -> np.ndarray:
         """The slice fluxes of the Bernoulli-Poiseuille model on the gap of d (m^2/s; < 0 towards

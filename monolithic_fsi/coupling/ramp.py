@@ -110,9 +110,11 @@ def _solve_with_cuts(problem, target: LoadStep, Ps_from: float, solver, pred, hi
                 sub = target if j == n_sub else LoadStep(Pe=Pe_from + (target.Pe - Pe_from) * t,
                                                           Ps=Ps_from + t * (target.Ps - Ps_from), P_ext=target.P_ext)
                 outcome = solve_predicted(problem, sub, solver, sub_hist, pred)
-                problem.check_closure(outcome.d)
+                # a solve that did not converge failed, wherever its last iterate went: only a
+                # converged (or accepted) state whose gap closes is a closure
                 if not outcome.converged and not accept_unconverged:
                     raise SolverError(outcome.reason, reason=outcome.reason, history=outcome.history)
+                problem.check_closure(outcome.d)
                 sub_hist.append((sub.Pe, outcome.d))
                 done = j
             return outcome, cuts

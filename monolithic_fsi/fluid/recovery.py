@@ -46,7 +46,9 @@ def _terms(x, h, kappa, fluid: Fluid, friction):
     i_s = np.argmin(h, axis=1)
     inv2 = 1.0 / h**2
     kappa = np.broadcast_to(np.asarray(kappa, dtype=float), (h.shape[0],))
-    return mu, i_s, inv2, _loss_integral(x, h), kappa, inv2[np.arange(h.shape[0]), i_s]
+    # the friction-free model (friction 0, the default) multiplies the loss integral by zero: not computed
+    I = _loss_integral(x, h) if np.any(mu) else np.zeros_like(h)
+    return mu, i_s, inv2, I, kappa, inv2[np.arange(h.shape[0]), i_s]
 
 
 def _mirrored(x: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -124,7 +126,7 @@ def recovery_of(x: np.ndarray, h: np.ndarray, p: np.ndarray, q: np.ndarray, flui
     mu = fluid.mu * np.broadcast_to(np.asarray(friction, dtype=float), (h.shape[0],))
     rows = np.arange(h.shape[0])
     i_s = np.argmin(h, axis=1)
-    I = _loss_integral(x, h)
+    I = _loss_integral(x, h) if np.any(mu) else np.zeros_like(h)  # multiplied by mu = 0: not computed
     dyn = 0.5 * rho * q**2 * (h[rows, i_s] ** -2 - h[:, -1] ** -2)
     rise = p[:, -1] - p[rows, i_s] + 12.0 * mu * np.abs(q) * (I[:, -1] - I[rows, i_s])
     with np.errstate(divide="ignore", invalid="ignore"):

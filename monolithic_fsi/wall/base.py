@@ -70,6 +70,12 @@ class Wall(ABC):
         """Interface displacement due to the air pressure p (n_slices, nx) on the stations, m (linear;
         for a nonlinear wall the tangent response about its current state)."""
 
+    def model_response(self, p: np.ndarray) -> np.ndarray:
+        """The response that the coupling's model Jacobian applies (a model, not the wall's exact
+        answer): ``response(p)``; a nonlinear wall may answer with the tangent of a converged state
+        near the current one, to spare a factorization per state (finite.py)."""
+        return self.response(p)
+
     def displacement(self, P_ext: float, p: np.ndarray) -> np.ndarray:
         """Interface displacement under the water pressure P_ext and the air pressure p
         (n_slices, nx), m. Default (a wall linear in the loads): rest(P_ext) + response(p)."""

@@ -2,12 +2,16 @@
 
 An entry is one ``.npz`` file (numpy arrays only, no pickle) in ``cache_dir() / "wall"``, named by
 the SHA-256 of everything its arrays depend on (``key``): for the assembled wall the mesh arrays
-(nodes, elements, named boundaries: a mesh file's content, not its name), the element, E and nu,
-the Dirichlet set, and what does the arithmetic (``versions``: this package's version and the
-digest of its wall code, scikit-fem, scipy, numpy, the machine); for the probe lines of the
-coupling the wall's key and the probed points; for the gap compliance of the coupling's model
-Jacobian the coupled wall's stations, slices, probe lines and load map, and P_ext. A change of any
-of them is another entry, never a stale one.
+in the mesh's own frame (nodes less their smallest coordinates, elements, named boundaries: a
+mesh file's content, not its name, and not where the window sits: geometry.h_c0), the element,
+nu, the Dirichlet set, and what does the arithmetic (``versions``: this package's version and the
+digest of its wall code, scikit-fem, scipy, numpy, the machine), but not E: the matrices are
+stored at E = 1 Pa and scaled exactly (elasticity.py, ``E_REF``), so one entry serves every E; for
+the probe lines of the coupling the wall's key and the probed points in the frame; for the
+response columns of the gap compliance (one solve each, at E = 1 Pa) the wall's key, the interface
+and the load map's columns; for the gap compliance itself the coupled wall's stations, gap, slices,
+probe lines and load map, h_c0, E and P_ext. A change of any of them is another entry, never a
+stale one.
 
 - **Atomic and concurrent**: an entry is written to a temporary file in the same directory and
   renamed into place (io.atomic_write_bytes), so a reader sees a whole entry or none; two processes
@@ -57,8 +61,9 @@ from ..foundation.io import atomic_write_bytes
 FORMAT = 2  # the layout of an entry (2: with its digest); a change makes every older entry a miss
 SUBDIR = "wall"
 SUFFIX = ".npz"
-# An assumed size: about 30 default replica walls (13 MB each, with their probe lines 0.7 MB and
-# gap compliance 1.4 MB: docs/speed.md), room for a sweep over E or the mesh without filling a disk
+# An assumed size: about 25 default replica walls (13 MB each, with their probe lines 0.7 MB, the
+# response columns 6.4 MB and a gap compliance 1.4 MB: docs/speed.md), room for a sweep over the
+# mesh without filling a disk (a sweep over E or h_c0 adds a 1.4 MB gap compliance a point)
 DEFAULT_MAX_MB = 512
 STALE_TMP_S = 3600.0  # a writer's temporary file older than this is a leftover of a killed process
 

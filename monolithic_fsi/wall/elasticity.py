@@ -17,6 +17,27 @@ the water pressure P_ext on 'inner' pushes the wall away from the axis, the air 
 the same matrices as scikit-fem's own loop; or read from the disk cache: cache.py), condensed and
 factorised (SuperLU) once; each later load is a sparse product plus one pair of triangular solves.
 
+What scales is not assembled again (``WallModel``):
+
+- **E**: at a fixed nu, Hooke's law is linear in E (lambda and mu are E times functions of nu), so
+  the displacement stiffness is K(E) = E K_1 with K_1 = K(E = 1 Pa), and the matrices are assembled,
+  stored and factorised once, at the reference modulus ``E_REF`` = 1 Pa: u = K_1^-1 F / E. For the
+  mixed element the saddle matrix at E is [[E A_1, B^T], [B, -C / (E lambda_1)]] with A_1 (2 mu)
+  and lambda_1 at E = 1 (A ~ mu ~ E, 1 / lambda ~ 1 / E). If (u_1, q) solves the E = 1 system for
+  the load f, [[A_1, B^T], [B, -C / lambda_1]] (u_1, q) = (f, 0), then (u, p) = (u_1 / E, q)
+  solves the system at E: E A_1 u_1 / E + B^T q = f and B u_1 / E - C q / (E lambda_1) =
+  (B u_1 - C q / lambda_1) / E = 0. Equivalently u(E) = u_1(f / E), the E = 1 solution for the
+  load f / E, whose pressure is the scaled pressure p / E. Exact in exact arithmetic; in floating
+  point the displacements of a run at E differ from those of a direct assembly at E by round-off
+  (tests/test_wall_scaling.py), and every run takes this path (cold, warm, without cache), so that
+  no result depends on what the cache held.
+- **A translation** (geometry.h_c0 moves the window up or down): the matrices and load operators
+  are assembled on the mesh in its own frame (``frame``: translated so that its smallest
+  coordinates are 0), which is the same array for every h_c0 (y = y_axis - r cos(theta) and the
+  translation by the lowest y are both exact subtractions, Sterbenz), and so is the cache key; the
+  load points are given back in the scene's frame (``origin`` added). The probe lines are found in
+  the frame too (``surface_probe``).
+
 Units: SI (m, Pa, N). The displacement DOF vector is skfem's ElementVector ordering.
 """
 from __future__ import annotations
@@ -35,10 +56,14 @@ from skfem import (Basis, BilinearForm, ElementHex1, ElementHex2, ElementVector,
 from skfem.helpers import ddot, div, dot, sym_grad, trace
 from skfem.models.elasticity import lame_parameters, linear_elasticity
 
+from ..foundation.blas import one_blas_thread
 from ..foundation.errors import InputError, SolverError
 from .mesh import check_mesh, cyclic_facet_nodes, write_mesh
 from . import ELEMENTS, assembly
 _VOL_ORDER = {"hex1": 3, "hex2": 5, "q2q1": 5}  # Gauss: 2 resp. 3 points per direction
+# The Young's modulus (Pa) at which the matrices are assembled, stored and factorised: the wall at
+# another E is this one scaled (module docstring). 1 Pa: exact and simplest (E / E_REF = E).
+E_REF = 1.0
 _FACET_ORDER = {"hex1": 4, "hex2": 6, "q2q1": 6}  # exact for a linear pressure x basis fn
 
 
@@ -279,10 +304,14 @@ def surface_points_xz(mesh: MeshHex, facets: np.ndarray, x, z, tol: float = 1e-9
     cand = np.asarray(cand).reshape(x.size, k)
     out = np.full((3, x.size), np.nan)
     best = np.full(x.size, np.inf)
-    target = np.vstack([x, z])
+    todo = np.arange(x.size)
     for c in range(k):
-        q = Q[:, cand[:, c], :]  # (3, n, 4)
-        s = np.full((2, x.size), 0.5)
+        # only the points not yet inside a facet try their next candidate (a later one cannot be
+        # better: the distance is >= 0 and only a smaller one replaces): most are found in the
+        # nearest facet, and trying all 8 for every point was most of the probe lines' time
+        q = Q[:, cand[todo, c], :]  # (3, n, 4)
+        target = np.vstack([x[todo], z[todo]])
+        s = np.full((2, todo.size), 0.5)
         for _ in range(30):
             N = np.array([(1 - s[0]) * (1 - s[1]), s[0] * (1 - s[1]), s[0] * s[1],
                           (1 - s[0]) * s[1]])
@@ -298,19 +327,25 @@ def surface_points_xz(mesh: MeshHex, facets: np.ndarray, x, z, tol: float = 1e-9
             if np.max(np.abs(ds)) < 1e-14:
                 break
         d = np.max(np.maximum(np.maximum(-s, s - 1.0), 0.0), axis=0)
-        better = d < best
+        better = d < best[todo]
         N = np.array([(1 - s[0]) * (1 - s[1]), s[0] * (1 - s[1]), s[0] * s[1], (1 - s[0]) * s[1]])
         pts = np.einsum("cnk,kn->cn", q, N)
-        best[better], out[:, better] = d[better], pts[:, better]
+        idx = todo[better]
+        best[idx], out[:, idx] = d[better], pts[:, better]
+        todo = todo[best[todo] > 0.0]
+        if todo.size == 0:
+            break
     if np.any(best > tol):
         i = int(np.argmax(best))
         raise InputError(f"(x, z) = ({x[i]:.6g}, {z[i]:.6g}) m is not over the surface")
     return out
 
 
-def probe_matrix(basis, points: np.ndarray) -> sp.csr_matrix:
-    """Sparse P (3 n x N): (P @ u)[3 i + c] = component c of u at point i (interpolation)."""
-    mesh = basis.mesh
+def probe_matrix(basis, points: np.ndarray, mesh: MeshHex | None = None) -> sp.csr_matrix:
+    """Sparse P (3 n x N): (P @ u)[3 i + c] = component c of u at point i (interpolation).
+    ``mesh``: the mesh the points are located in (default ``basis.mesh``; the same mesh
+    translated, for points in its frame), the DOF numbering is the basis'."""
+    mesh = basis.mesh if mesh is None else mesh
     cells, X = locate_points(mesh, points)
     selem = basis.elem.elem  # scalar element of the ElementVector
     npnt = X.shape[1]
@@ -401,6 +436,31 @@ def write_hex_fields(path, points: np.ndarray, cells: np.ndarray, point_data: di
 
 # --------------------------------------------------------------------------- model
 
+# Right-hand sides per SuperLU solve of a block, solved on one BLAS thread (foundation.blas): SuperLU
+# solves a block of columns with BLAS kernels, whose threads wait for each other when other work
+# shares the cores. Measured (docs/speed.md), the default wall's 410 response columns: 3-9 s of CPU in
+# blocks of 8 or more with OpenBLAS's threads, 1.2-1.5 s one column at a time, 0.4-0.6 s in blocks of
+# 32 to 410 on one thread (and 64 columns of the accurate wall 0.36 s against 0.9-1.1 s threaded).
+# 64 columns bound the block's memory (64 x 22 509 unknowns: 12 MB for the accurate wall).
+SOLVE_BLOCK = 64
+
+# The factor of the last wall built through a cache in this process, by its key: a wall at another
+# E (the same key) takes it instead of factorising the same matrix again (one factor serves a sweep
+# over E on one worker). One entry: the next wall of another key drops it before it factorises.
+_FACTORS: dict[tuple, tuple[sp.csc_matrix, object]] = {}
+
+
+def forget_factors() -> None:
+    """Drop the factor kept in this process (the next wall factorizes: a benchmark's cold build)."""
+    _FACTORS.clear()
+
+
+def _same_matrix(A: sp.csc_matrix, B: sp.csc_matrix) -> bool:
+    """Whether two CSC matrices are the same, entry by entry (structure and values)."""
+    return (A.shape == B.shape and np.array_equal(A.indptr, B.indptr) and np.array_equal(A.indices, B.indices)
+            and np.array_equal(A.data, B.data))
+
+
 class WallModel:
     """The factorised wall: assemble and factorise K once, then cheap loads and solves.
 
@@ -414,14 +474,20 @@ class WallModel:
     extra_fixed_dofs : more DOF indices fixed to 0 (e.g. symmetry planes of a verification ring).
     permc_spec : SuperLU column ordering (the default is the fastest measured: docs/structure.md).
     cache : a ``cache.WallCache`` (None: none): the assembled matrices and load operators are read
-        from it when it holds them for this mesh, element, material and Dirichlet set (keyed by
-        all of them: cache.py), else assembled and stored. Either way the stored matrix is
-        factorized again (SuperLU's factor cannot be stored), so a warm build gives the very
-        same factor and displacements as a cold one.
+        from it when it holds them for this mesh (up to a translation), element, nu and Dirichlet
+        set (keyed by all of them, not by E: cache.py), else assembled and stored. The stored
+        matrix is factorized again in a new process (SuperLU's factor cannot be stored), so a warm
+        build gives the very same factor and displacements as a cold one; in the process that
+        factorized it the factor is taken again (``factor_reused``) by a wall of the same key.
 
-    The quadrature basis ``basis`` (and ``pbasis`` for q2q1) is made when first used (assembly,
-    the dynamics' mass matrix); the DOF numbering, probes and output use the cheap
-    ``centre_basis``, which numbers the DOFs the same way.
+    The matrices are those of the reference modulus E_REF on the mesh in its own frame (``frame``,
+    ``origin``), ``K_unit`` (hex1, hex2) or ``mixed_unit`` = (A_1, B, C) (q2q1), factorised as such
+    (``lu``); ``K`` and ``mixed`` are those of the material's E, and every solve applies E exactly
+    (module docstring): ``solve_free`` returns K(E)^-1 F = K_1^-1 F / E.
+
+    The quadrature basis ``basis`` (and ``pbasis`` for q2q1) is made when first used (the
+    dynamics' mass matrix); the DOF numbering, probes and output use the cheap ``centre_basis``,
+    which numbers the DOFs the same way.
     """
 
     def __init__(self, mesh: MeshHex, material: Material, element: str = "hex1",
@@ -434,12 +500,17 @@ class WallModel:
         dirichlet = {"clamped": "xyz"} if dirichlet is None else dict(dirichlet)
         check_mesh(mesh, required=tuple(dict.fromkeys(("inner", "outer", *dirichlet))))
         self.mesh, self.material, self.element = mesh, material, element
+        self.unit_material = Material(E_REF, material.nu)
+        self.scale = float(material.E) / E_REF  # K(E) = scale K_unit
+        self.origin = np.asarray(mesh.p, dtype=float).min(axis=1)
+        self.frame = mesh.translated(-self.origin)  # p - origin, exactly (a negation and an addition)
         self.timings: dict[str, float] = {}
         self.n_solves = 0
         self.last_pressure: np.ndarray | None = None
         self._quads: dict[str, np.ndarray] = {}
         self._basis = None
         self._pbasis = None
+        self.mixed_unit = None
         self.cache = cache
 
         t0 = time.perf_counter()
@@ -452,32 +523,52 @@ class WallModel:
         stored = cache.load(self.cache_key, self._stored_names()) if cache is not None else None
         if stored is not None:
             try:
-                self.K, Kff = self._restore(stored)
+                self.K_unit, Kff = self._restore(stored)
                 self.timings["cache_load"] = time.perf_counter() - t0
             except (KeyError, ValueError):  # the right key with the wrong arrays: rebuilt, not used
                 cache.discard(self.cache_key)
                 stored = None
         self.cache_hit = stored is not None
         if stored is None:
-            self.K, Kff = self._assemble()
+            self.K_unit, Kff = self._assemble()
             self.timings["assemble"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
-        self.lu = self._factorize(Kff, permc_spec)
-        self.timings["factorize"] = time.perf_counter() - t0
+        self.lu, self.factor_reused = self._factor_of(Kff.tocsc(), permc_spec)
+        if not self.factor_reused:
+            self.timings["factorize"] = time.perf_counter() - t0
 
         if stored is None:
             t0 = time.perf_counter()
+            self._frame_points = {}
             self._load_ops = {}
             for name in ("inner", "outer"):
-                fb = FacetBasis(mesh, scalar_element(element), facets=mesh.boundaries[name],
+                fb = FacetBasis(self.frame, scalar_element(element), facets=mesh.boundaries[name],
                                 intorder=_FACET_ORDER[element], disable_doflocs=True)
-                self._load_ops[name] = pressure_load_operator(fb, numbering=self.dofs)
+                G, X, w = pressure_load_operator(fb, numbering=self.dofs)
+                self._frame_points[name] = X
+                self._load_ops[name] = (G, X + self.origin[:, None], w)
             self.timings["load_operators"] = time.perf_counter() - t0
             if cache is not None:
                 t0 = time.perf_counter()
                 cache.store(self.cache_key, self._stored_arrays())
                 self.timings["cache_store"] = time.perf_counter() - t0
+
+    # ---------------------------------------------------------------- the material's matrices
+    @property
+    def K(self) -> sp.csr_matrix:
+        """The stiffness at the material's E: E / E_REF times ``K_unit`` (for q2q1 the displacement
+        block A of the saddle matrix)."""
+        return (self.scale * self.K_unit).tocsr()
+
+    @property
+    def mixed(self):
+        """q2q1: the blocks (A, B, C) at the material's E (A = E / E_REF A_1; B and C do not depend
+        on the material); None for the other elements."""
+        if self.mixed_unit is None:
+            return None
+        A1, B, C = self.mixed_unit
+        return (self.scale * A1).tocsr(), B, C
 
     # ---------------------------------------------------------------- bases
     @property
@@ -513,30 +604,33 @@ class WallModel:
         return np.unique(np.concatenate(out)) if out else np.zeros(0, dtype=np.int64)
 
     def _assemble(self):
+        """(K_unit, the condensed matrix to factorise): at E_REF, on the mesh in its frame."""
         if self.element != "q2q1":
-            K = stiffness_matrix(self.basis, self.material)
+            K = stiffness_matrix(displacement_basis(self.frame, self.element), self.unit_material)
             return K, K[self.free][:, self.free]
         # the scalar Hex2 basis is all the mixed forms need (a third of the vector basis' cost)
-        sbasis = Basis(self.mesh, ElementHex2(), intorder=_VOL_ORDER[self.element])
-        if self._pbasis is None:
-            self._pbasis = Basis(self.mesh, ElementHex1(), quadrature=sbasis.quadrature)
-        self.mixed = mixed_blocks(sbasis, self._pbasis, self.material, numbering=self.dofs)
-        return self.mixed[0], self._saddle(*self.mixed)
+        sbasis = Basis(self.frame, ElementHex2(), intorder=_VOL_ORDER[self.element])
+        pbasis = Basis(self.frame, ElementHex1(), quadrature=sbasis.quadrature)
+        self.mixed_unit = mixed_blocks(sbasis, pbasis, self.unit_material, numbering=self.dofs)
+        return self.mixed_unit[0], self._saddle(*self.mixed_unit, inv_lambda=self.unit_material.inv_lambda)
 
-    def _saddle(self, A, B, C):
-        """The condensed Q2-Q1 matrix [[A_ff, B_f^T], [B_f, -C / lambda]] (CSC)."""
+    def _saddle(self, A, B, C, inv_lambda: float | None = None):
+        """The condensed Q2-Q1 matrix [[A_ff, B_f^T], [B_f, -C / lambda]] (CSC); ``inv_lambda``:
+        1 / lambda (default: the material's, the saddle matrix of ``mixed``)."""
         Bf = B[:, self.free]
-        ilam = self.material.inv_lambda
+        ilam = self.material.inv_lambda if inv_lambda is None else inv_lambda
         return sp.bmat([[A[self.free][:, self.free], Bf.T], [Bf, -ilam * C]], format="csc")
 
     # ---------------------------------------------------------------- cache
     def _cache_key(self, dirichlet, extra) -> str:
+        """The key of the wall's entry: the mesh in its frame (a translated mesh is the same entry),
+        the element, nu (not E: the entry holds the matrices at E_REF), the Dirichlet set."""
         from . import cache as wall_cache
 
-        arrays = wall_cache.mesh_arrays(self.mesh)
+        arrays = wall_cache.mesh_arrays(self.frame)
         if extra is not None:
             arrays["extra_fixed_dofs"] = np.unique(np.asarray(extra, dtype=np.int64).ravel())
-        parts = {"element": self.element, "E": wall_cache.float_text(self.material.E),
+        parts = {"element": self.element, "E_ref": wall_cache.float_text(E_REF),
                  "nu": wall_cache.float_text(self.material.nu), "dirichlet": sorted(dirichlet.items())}
         return wall_cache.key("wall", parts, arrays)
 
@@ -545,20 +639,21 @@ class WallModel:
         return tuple(f"{m}.data" for m in mats) + tuple(f"{n}.{a}" for n in ("inner", "outer") for a in ("X", "w"))
 
     def _stored_arrays(self) -> dict[str, np.ndarray]:
+        """The entry: the matrices at E_REF, the load operators with their points in the frame."""
         from . import cache as wall_cache
 
         out = {}
-        mats = zip("ABC", self.mixed) if self.element == "q2q1" else [("K", self.K)]
+        mats = zip("ABC", self.mixed_unit) if self.element == "q2q1" else [("K", self.K_unit)]
         for name, M in mats:
             out.update(wall_cache.pack_csr(name, M))
-        for name, (G, X, w) in self._load_ops.items():
+        for name, (G, _, w) in self._load_ops.items():
             out.update(wall_cache.pack_csr(f"{name}.G", G))
-            out[f"{name}.X"], out[f"{name}.w"] = X, w
+            out[f"{name}.X"], out[f"{name}.w"] = self._frame_points[name], w
         return out
 
     def _restore(self, arrays):
-        """(K, Kff) and the load operators from an entry's arrays; ValueError or KeyError if they do
-        not fit this mesh."""
+        """(K_unit, Kff) and the load operators from an entry's arrays; ValueError or KeyError if
+        they do not fit this mesh."""
         from . import cache as wall_cache
 
         N = self.dofs.N
@@ -567,19 +662,36 @@ class WallModel:
         for G, X, w in ops.values():
             if G.shape[0] != N or X.shape != (3, G.shape[1]) or w.shape != (G.shape[1],):
                 raise ValueError("load operator shapes")
+        frame_points = {name: X for name, (_, X, _) in ops.items()}
+        ops = {name: (G, X + self.origin[:, None], w) for name, (G, X, w) in ops.items()}
         if self.element != "q2q1":
             K = wall_cache.unpack_csr("K", arrays)
             if K.shape != (N, N):
                 raise ValueError("stiffness shape")
-            self._load_ops = ops
+            self._load_ops, self._frame_points = ops, frame_points
             return K, K[self.free][:, self.free]
         A, B, C = (wall_cache.unpack_csr(m, arrays) for m in "ABC")
         npr = self.mesh.p.shape[1]  # Hex1 pressure: one DOF per vertex
         if A.shape != (N, N) or B.shape != (npr, N) or C.shape != (npr, npr):
             raise ValueError("block shapes")
-        self.mixed = (A, B, C)
-        self._load_ops = ops
-        return A, self._saddle(A, B, C)
+        self.mixed_unit = (A, B, C)
+        self._load_ops, self._frame_points = ops, frame_points
+        return A, self._saddle(A, B, C, inv_lambda=self.unit_material.inv_lambda)
+
+    def _factor_of(self, Kff: sp.csc_matrix, permc_spec: str):
+        """(factor of Kff, whether it was the one kept in this process): a wall built through a
+        cache takes the factor of the last wall of its key and ordering if that factorised the very
+        same matrix (compared entry by entry), else factorises and keeps its own."""
+        if self.cache_key is None:
+            return self._factorize(Kff, permc_spec), False
+        memo = (self.cache_key, permc_spec, self.free.size)
+        kept = _FACTORS.get(memo)
+        if kept is not None and _same_matrix(kept[0], Kff):
+            return kept[1], True
+        _FACTORS.clear()  # (before the factorisation: one factor in memory at a time)
+        lu = self._factorize(Kff, permc_spec)
+        _FACTORS[memo] = (Kff, lu)
+        return lu, False
 
     def _factorize(self, Kff, permc_spec):
         """SuperLU with symmetric ordering and no pivoting (fast: K is SPD, and the Q2-Q1 saddle
@@ -660,17 +772,33 @@ class WallModel:
         return self.air_load_qp(np.asarray(p_func(X[0], X[1], X[2]), float))
 
     # ---------------------------------------------------------------- solves
-    def solve_free(self, F_free: np.ndarray) -> np.ndarray:
-        """Displacement of the free DOFs for loads on them (columns: several right-hand sides);
-        for q2q1 the saddle system is solved with a zero pressure load, so this applies the
-        condensed displacement compliance."""
-        if self.element == "q2q1":
-            nu = self.free.size
-            rhs = np.concatenate([F_free, np.zeros((self.mixed[2].shape[0],) + F_free.shape[1:])])
+    def _solve_unit(self, F_free: np.ndarray) -> np.ndarray:
+        """E_REF times the displacement of the free DOFs for the loads F_free on them: the solve with
+        the factor of the E_REF matrix (for q2q1 the saddle system with a zero pressure load; its
+        pressure, ``last_pressure``, is the pressure at the material's E: module docstring). Several
+        right-hand sides (columns) are solved SOLVE_BLOCK at a time, on one BLAS thread."""
+        F_free = np.asarray(F_free, dtype=float)
+        nu = self.free.size
+        if F_free.ndim == 1:
+            rhs = np.concatenate([F_free, np.zeros(self.lu.shape[0] - nu)]) if self.element == "q2q1" else F_free
             sol = self.lu.solve(rhs)
+        else:
+            rhs = np.zeros((self.lu.shape[0], F_free.shape[1]), order="F")
+            rhs[:nu] = F_free
+            sol = np.empty_like(rhs)
+            with one_blas_thread():  # (also: the same numbers whatever the number of cores)
+                for j in range(0, rhs.shape[1], SOLVE_BLOCK):
+                    sol[:, j:j + SOLVE_BLOCK] = self.lu.solve(rhs[:, j:j + SOLVE_BLOCK])
+        if self.element == "q2q1":
             self.last_pressure = sol[nu:]
             return sol[:nu]
-        return self.lu.solve(F_free)
+        return sol
+
+    def solve_free(self, F_free: np.ndarray) -> np.ndarray:
+        """Displacement of the free DOFs for loads on them (columns: several right-hand sides):
+        K(E)^-1 F = K_1^-1 F / (E / E_REF); for q2q1 the saddle system is solved with a zero
+        pressure load, so this applies the condensed displacement compliance."""
+        return self._solve_unit(F_free) / self.scale
 
     def solve(self, F: np.ndarray) -> np.ndarray:
         """Displacement (N,) for nodal loads F (N,), fixed DOFs = 0, with the stored factor."""
@@ -687,15 +815,29 @@ class WallModel:
 
     # ---------------------------------------------------------------- probes, compliance
     def probe(self, points: np.ndarray) -> sp.csr_matrix:
-        """P (3 n x N): displacement (ux, uy, uz) at points (3, n) of the mesh, row 3 i + c."""
-        return probe_matrix(self.dofs, points)
+        """P (3 n x N): displacement (ux, uy, uz) at points (3, n) of the mesh, row 3 i + c (located
+        in the frame: the points less ``origin``)."""
+        points = np.atleast_2d(np.asarray(points, dtype=float))
+        if points.shape[0] != 3:
+            raise InputError(f"probe points must have shape (3, n), got {points.shape}")
+        return probe_matrix(self.dofs, points - self.origin[:, None], mesh=self.frame)
 
     def surface_points(self, x, z, name: str = "outer") -> np.ndarray:
         """(3, n) points of the faceted surface ``name`` at the given (x, z) (for probes)."""
+        return self._frame_surface_points(x, z, name) + self.origin[:, None]
+
+    def _frame_surface_points(self, x, z, name: str) -> np.ndarray:
         if name not in self._quads:
             self._quads[name] = cyclic_facet_nodes(self.mesh, self.mesh.boundaries[name])
-        return surface_points_xz(self.mesh, self.mesh.boundaries[name], x, z,
-                                 quad=self._quads[name])
+        x = np.asarray(x, dtype=float) - self.origin[0]
+        z = np.asarray(z, dtype=float) - self.origin[2]
+        return surface_points_xz(self.frame, self.mesh.boundaries[name], x, z, quad=self._quads[name])
+
+    def surface_probe(self, x, z, name: str = "outer") -> sp.csr_matrix:
+        """P (3 n x N) of the points of the faceted surface ``name`` over the given (x, z): the
+        points found and located in the frame (x - origin_x, z - origin_z), so that the matrix is the
+        same for every translation of the mesh that keeps those (e.g. geometry.h_c0)."""
+        return probe_matrix(self.dofs, self._frame_surface_points(x, z, name), mesh=self.frame)
 
     def boundary_dofs(self, name: str = "outer") -> np.ndarray:
         """All displacement DOF indices on the facets of ``name``."""
@@ -707,18 +849,23 @@ class WallModel:
         return sp.csr_matrix((np.ones(dofs.size), (np.arange(dofs.size), dofs)),
                              shape=(dofs.size, self.dofs.N))
 
-    def compliance(self, P: sp.spmatrix, G: sp.spmatrix | None = None) -> np.ndarray:
-        """Dense C = P K^-1 G (rows of P, columns of G; G defaults to the 'outer' load operator):
-        u_probe = C @ p_q. Uses min(rows, cols) multi-RHS solves (K is symmetric)."""
+    def compliance_unit(self, P: sp.spmatrix, G: sp.spmatrix | None = None) -> np.ndarray:
+        """Dense P K_1^-1 G at E_REF (``compliance`` times E / E_REF): what does not depend on E, for
+        the cache. Uses min(rows, cols) solves (K is symmetric)."""
         G = self.load_operator("outer") if G is None else G
         P = sp.csr_matrix(P)
         G = sp.csc_matrix(G)
         Pf, Gf = P[:, self.free], G[self.free, :]
         if P.shape[0] <= G.shape[1]:
-            X = self.solve_free(np.asarray(Pf.T.todense()))  # K^-1 P^T (K = K^T)
+            X = self._solve_unit(np.asarray(Pf.T.todense()))  # K^-1 P^T (K = K^T)
             return np.asarray((Gf.T @ X).T)
-        Y = self.solve_free(np.asarray(Gf.todense()))
+        Y = self._solve_unit(np.asarray(Gf.todense()))
         return np.asarray(Pf @ Y)
+
+    def compliance(self, P: sp.spmatrix, G: sp.spmatrix | None = None) -> np.ndarray:
+        """Dense C = P K^-1 G (rows of P, columns of G; G defaults to the 'outer' load operator):
+        u_probe = C @ p_q; ``compliance_unit`` / (E / E_REF)."""
+        return self.compliance_unit(P, G) / self.scale
 
     # ---------------------------------------------------------------- output
     def von_mises(self, u: np.ndarray) -> np.ndarray:

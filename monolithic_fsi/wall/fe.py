@@ -127,7 +127,10 @@ class FEWall(Wall):
 
     def _cache_key(self) -> str | None:
         """The key of what this adapter adds to the model's: the stations, the undeformed gap, the
-        slices, the probe lines and the load map (so the gap compliance of a P_ext can be kept)."""
+        slices, the probe lines and the load map (so the gap compliance of a P_ext can be kept).
+        h_c0 and h0 are in it: the gap the compliance differentiates is h0 + the probed motion (and
+        on the plate the rest state touches the plate at h_c0); E is not (the model's key has no E:
+        ``gap_compliance`` adds it)."""
         from . import cache as wall_cache
 
         if self.model.cache_key is None:
@@ -144,15 +147,19 @@ class FEWall(Wall):
 
     def gap_compliance(self, P_ext: float, probe_displacement: float = 1e-7) -> tuple[np.ndarray, np.ndarray]:
         """Wall.gap_compliance, kept in the model's cache when it has one: its columns are one
-        structure solve each (hundreds on the default wall), its key everything it is made of
-        (this adapter's key, P_ext, probe_displacement). A cached compliance counts its solves in
-        ``structure_solves`` as the cold one does, so a result does not depend on the cache."""
+        structure solve each (hundreds on the default wall: kept E-free and h_c0-free on their own,
+        ``response_columns``) and one gap evaluation each, its key everything it is made of (this
+        adapter's key, E, P_ext, probe_displacement: the rest state it is taken at is P_ext / E
+        times the unit one, so it does not scale with 1 / E alone). A cached compliance counts its
+        solves in ``structure_solves`` as the cold one does, so a result does not depend on the
+        cache."""
         cache = self.model.cache
         if P_ext in self._gap_compliance or cache is None or self._geometry_key is None:
-            return super().gap_compliance(P_ext, probe_displacement)
+            return self._difference_compliance(P_ext, probe_displacement)
         from . import cache as wall_cache
 
         k = wall_cache.key("gap_compliance", {"fewall": self._geometry_key, "P_ext": wall_cache.float_text(P_ext),
+                                              "E": wall_cache.float_text(self.model.material.E),
                                               "probe": wall_cache.float_text(probe_displacement)})
         columns = self.loaded_columns()
         stored = cache.load(k, ("M", "rows"))
@@ -164,18 +171,76 @@ class FEWall(Wall):
                 self._gap_compliance[P_ext] = (M, rows)
                 return self._gap_compliance[P_ext]
             cache.discard(k)
-        M, rows = super().gap_compliance(P_ext, probe_displacement)
+        M, rows = self._difference_compliance(P_ext, probe_displacement)
         cache.store(k, {"M": M, "rows": rows})
         return M, rows
+
+    def _difference_compliance(self, P_ext: float, probe_displacement: float) -> tuple[np.ndarray, np.ndarray]:
+        """Wall.gap_compliance's finite differences, all columns at once: the same numbers bit for
+        bit (the same operations on every column: the displaced states d_ref + t_j C_j, their probe
+        products, sorts and interpolations; a sparse matrix times a block of columns sums each column
+        as it sums a vector), without a gap evaluation per column (0.3 s of the default wall's
+        410; tests/test_wall_scaling.py compares both). A subclass with another ``gap`` takes the
+        base's loop."""
+        if P_ext in self._gap_compliance or type(self).gap is not FEWall.gap:
+            return super().gap_compliance(P_ext, probe_displacement)
+        columns = self.loaded_columns()
+        C = self.response_columns(columns)  # (size, n_columns), m/Pa
+        d_ref = self.rest(P_ext)
+        h_ref = self.gap(d_ref, check=False).ravel()
+        t = probe_displacement / np.maximum(np.max(np.abs(C), axis=0), 1e-300) if columns.size else np.zeros(0)
+        D = d_ref[:, None] + t[None, :] * C  # column j: d_ref + t_j C_j
+        H = np.repeat(self.h0[:, :, None], columns.size, axis=2)  # (n_slices, nx, n_columns)
+        xw = self.x[self._window]
+        y0 = replica_gap(self.x_probe, self.h_c0, self.R)
+        for k, probe in enumerate(self._line_probe):
+            if probe is None:
+                continue
+            Px, Py = probe
+            X = np.ascontiguousarray((self.x_probe[:, None] + Px @ D).T)  # (n_columns, n_probe)
+            Y = np.ascontiguousarray((y0[:, None] + Py @ D).T)
+            for j in range(columns.size):
+                order = np.argsort(X[j])
+                H[k, self._window, j] = np.interp(xw, X[j][order], Y[j][order])
+        M = (H.reshape(-1, columns.size) - h_ref[:, None]) / t[None, :]
+        rows = np.nonzero(np.any(M != 0.0, axis=1))[0]
+        self._gap_compliance[P_ext] = (M[rows], rows)
+        return self._gap_compliance[P_ext]
 
     def loaded_columns(self) -> np.ndarray:
         return np.nonzero(np.asarray(abs(self.load_matrix).sum(axis=0)).ravel())[0]
 
     def response_columns(self, columns: np.ndarray) -> np.ndarray:
-        """Dense columns of C by multi-right-hand-side solves (counted as one solve each)."""
+        """Dense columns of C (counted as one solve each): the columns at E_REF (``unit_response``,
+        kept in the model's cache) divided by E / E_REF, the same numbers with or without the cache."""
         columns = np.asarray(columns)
         self.structure_solves += int(columns.size)
-        return self.model.compliance(self.model.selector(self.interface_dofs), self.load_matrix[:, columns])
+        return self.unit_response(columns) / self.model.scale
+
+    def unit_response(self, columns: np.ndarray) -> np.ndarray:
+        """The interface's response to a unit pressure on each of the flat stations ``columns`` at
+        E_REF (size, len(columns)): one solve each, kept in the model's cache when it has one, keyed
+        by the model's key (no E, the mesh in its frame: no h_c0), the interface and the load map's
+        columns (not the gap: the response does not depend on it)."""
+        columns = np.asarray(columns, dtype=np.int64)
+        L = self.load_matrix[:, columns].tocsc()
+        cache, wall_key = self.model.cache, self.model.cache_key
+        if cache is None or wall_key is None:
+            return self.model.compliance_unit(self.model.selector(self.interface_dofs), L)
+        from . import cache as wall_cache
+
+        k = wall_cache.key("response", {"wall": wall_key},
+                           {"interface": self.interface_dofs, "load.data": L.data, "load.indices": L.indices,
+                            "load.indptr": L.indptr, "load.shape": np.array(L.shape)})
+        stored = cache.load(k, ("C",))
+        if stored is not None:
+            C = stored["C"]
+            if C.shape == (self.size, columns.size) and C.dtype == np.float64:
+                return C
+            cache.discard(k)
+        C = self.model.compliance_unit(self.model.selector(self.interface_dofs), L)
+        cache.store(k, {"C": C})
+        return C
 
     def full_displacement(self, P_ext: float, p: np.ndarray) -> np.ndarray:
         """Displacement of every DOF of the mesh under the water pressure P_ext and the air pressure
@@ -222,7 +287,9 @@ class FEWall(Wall):
     def _probe_lines(self, zs: np.ndarray) -> list[tuple[sp.csr_matrix, sp.csr_matrix]]:
         """(ux, uy) probe matrices on the outer DOFs along the lines z = zs (one point search,
         kept in the model's cache with the wall when it has one: the search is most of this
-        adapter's build)."""
+        adapter's build). Found in the mesh's frame (WallModel.surface_probe) and keyed by the
+        probed (x, z) in it: the lines do not depend on E nor on a translation of the window
+        (geometry.h_c0), only on the mesh and the probed points."""
         n = self.x_probe.size
         xs, zz = np.tile(self.x_probe, zs.size), np.repeat(zs, n)
         cache, wall_key = self.model.cache, self.model.cache_key
@@ -230,7 +297,8 @@ class FEWall(Wall):
         if cache is not None and wall_key is not None:
             from . import cache as wall_cache
 
-            k = wall_cache.key("probes", {"wall": wall_key}, {"x": xs, "z": zz})
+            origin = self.model.origin
+            k = wall_cache.key("probes", {"wall": wall_key}, {"x": xs - origin[0], "z": zz - origin[2]})
             stored = cache.load(k, ("P.data",))
             if stored is not None:
                 P = wall_cache.unpack_csr("P", stored)
@@ -238,8 +306,7 @@ class FEWall(Wall):
                     cache.discard(k)
                     P = None
         if P is None:
-            pts = self.model.surface_points(xs, zz, "outer")
-            P = self.model.probe(pts).tocsc()[:, self.interface_dofs].tocsr()
+            P = self.model.surface_probe(xs, zz, "outer").tocsc()[:, self.interface_dofs].tocsr()
             if cache is not None and wall_key is not None:
                 cache.store(k, wall_cache.pack_csr("P", P))
         Px, Py = P[0::3], P[1::3]

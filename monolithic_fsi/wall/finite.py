@@ -39,6 +39,7 @@ Newton iterations of all of them.
 from __future__ import annotations
 
 import time
+from collections import OrderedDict
 
 import numpy as np
 
@@ -97,29 +98,49 @@ class FiniteFEWall(FEWall):
             # contact_max_iterations caps each SNES solve, within the wall's own cap
             hyper.max_newton = min(hyper.max_newton, int(contact.contact_max_iterations))
         self._on_plate = False  # the last equilibrium rested on the plate: the next one starts bounded
+        # the last equilibria solved, by their loads: a solve under the same loads (the results of a
+        # converged coupling step ask again for the state its last iteration solved) takes the state
+        self._solved: OrderedDict[tuple, tuple[State, SolveInfo, bool]] = OrderedDict()
 
     def reset(self) -> None:
-        """Back to the unloaded wall: no rest state, no last equilibrium (the next solves start as
-        on a new build, whatever was solved before: a sweep's worker reusing this wall)."""
+        """Back to the unloaded wall: no last equilibrium, no factored tangent (the next solves
+        start as on a new build, whatever was solved before: a sweep's worker reusing this wall; a
+        rest state solved again is read from the wall cache when there is one)."""
         self._rest_states.clear()
         self._rest_info.clear()
+        self._gap_compliance.clear()
         self._info = None
         self._on_plate = False
+        self._solved.clear()
         self._tangent_state = None
         self._load_of = None
-        self.hyper.state = self.hyper.unloaded
-        self._gap_compliance.clear()
+        self.hyper.reset()
 
     # -- nonlinear solves ------------------------------------------------------------------------
     def _air(self, p) -> np.ndarray:
         return self._p_to_qp @ np.asarray(p, dtype=float).ravel()
 
+    SOLVED_KEPT = 32  # equilibria kept by their loads
+
     def _equilibrium(self, P_ext: float, p_qp, start: State | None = None) -> State:
+        """The equilibrium under P_ext and the air pressures p_qp at the load points. Loads already
+        solved (the same P_ext and bit for bit the same p_qp) give the state solved then, which
+        becomes the current one; an explicit ``start`` always solves."""
+        p_qp = np.asarray(p_qp, dtype=float)
+        key = (float(P_ext), np.broadcast_to(p_qp, (self.hyper.nq_outer,)).tobytes())
+        if start is None and key in self._solved:
+            state, info, on_plate = self._solved[key]
+            self._solved.move_to_end(key)
+            self.hyper.state, self._on_plate, self._info = state, on_plate, (state, info)
+            return state
         if self.contact_settings is None:
             state, info = self._newton(P_ext, p_qp, start)
         else:
             state, info = self._solve_on_plate(P_ext, p_qp, start)
         self._info = (state, info)
+        self._solved[key] = (state, info, self._on_plate)
+        while len(self._solved) > self.SOLVED_KEPT:
+            self._solved.popitem(last=False)
         return state
 
     def _newton(self, P_ext: float, p_qp, start: State | None) -> tuple[State, SolveInfo]:
@@ -153,15 +174,77 @@ class FiniteFEWall(FEWall):
         return state, info
 
     def rest_state(self, P_ext: float) -> State:
-        """The converged state under the water pressure P_ext alone (continued from the nearest rest
-        state already solved, else from the unloaded wall), kept per P_ext."""
+        """The converged state under the water pressure P_ext alone, solved from the unloaded wall
+        (so that it depends on P_ext alone), kept per P_ext and in the wall cache when the linear
+        model has one (read back bit for bit, with what its solve did: ``_stored_rest``)."""
         P_ext = float(P_ext)
         if P_ext not in self._rest_states:
-            near = min(self._rest_states, key=lambda P: abs(P - P_ext), default=None)
-            start = self.hyper.unloaded if near is None or abs(near - P_ext) >= abs(P_ext) else self._rest_states[near]
-            self._rest_states[P_ext] = self._equilibrium(P_ext, 0.0, start=start)
+            key = self._finite_key("finite_rest", P_ext)
+            stored = self._stored_rest(key, P_ext)
+            if stored is None:
+                state = self._equilibrium(P_ext, 0.0, start=self.hyper.unloaded)
+                self._store_rest(key, state, self._info[1])
+                # the tangents made from here on are those of the state itself, as after a read
+                self.hyper.forget_tangents()
+            else:
+                state, info, self._on_plate = stored
+                self.hyper.state, self._info = state, (state, info)
+                self._solved[(P_ext, np.zeros(self.hyper.nq_outer).tobytes())] = (state, info, self._on_plate)
+                self.newton_iterations += info.iterations
+                self.nonlinear_solves += 1
+                self.structure_solves += 1
+            self._rest_states[P_ext] = state
             self._rest_info[P_ext] = self._info[1]
         return self._rest_states[P_ext]
+
+    # -- what the wall cache keeps of the finite wall ---------------------------------------------
+    def _finite_key(self, kind: str, P_ext: float, **parts) -> str | None:
+        """The cache key of an entry of this wall under P_ext: the linear model's key (mesh,
+        element, Dirichlet set, the code's digest, the versions), the material, E, nu, the SNES's
+        options, the nonlinear solver, and with the plate the contact settings and the candidates'
+        DOFs and heights; None without a cache."""
+        if self.model.cache is None or self.model.cache_key is None:
+            return None
+        from . import cache as wall_cache
+
+        mat, hyper = self.hyper.material, self.hyper
+        p = {"wall": self.model.cache_key, "material": type(mat).__name__, "E": wall_cache.float_text(mat.E),
+             "nu": wall_cache.float_text(mat.nu), "element": hyper.element, "P_ext": wall_cache.float_text(P_ext),
+             "options": sorted(hyper.snes_options.options.items()), "solver": hyper.solver, **parts}
+        arrays = {}
+        if self._candidates is not None:
+            p["contact"] = repr(self.contact_settings)
+            arrays = {"candidates": self._candidates["dofs"], "y0": self._candidates["y0"]}
+        return wall_cache.key(kind, p, arrays)
+
+    def _stored_rest(self, key: str | None, P_ext: float) -> tuple[State, SolveInfo, bool] | None:
+        """(state, its solve's SolveInfo, on the plate) of a rest state in the cache, or None."""
+        if key is None:
+            return None
+        names = ("z", "counts", "history", "lengths", "reasons", "on_plate")
+        a = self.model.cache.load(key, names)
+        if a is None:
+            return None
+        lengths = a["lengths"]
+        if a["z"].shape != (self.hyper.n_unknowns,) or a["counts"].shape != (4,) or lengths.sum() != a["history"].size \
+                or lengths.size != a["reasons"].size or not np.all(np.isfinite(a["z"])):
+            self.model.cache.discard(key)
+            return None
+        increments, iterations, chord_iterations, cuts = (int(c) for c in a["counts"])
+        histories = [list(h) for h in np.split(a["history"], np.cumsum(lengths)[:-1])] if lengths.size else []
+        info = SolveInfo(increments=increments, iterations=iterations, chord_iterations=chord_iterations, cuts=cuts,
+                         histories=histories, reasons=[str(r) for r in a["reasons"]])
+        return State(a["z"].copy(), Loads(P_ext, np.zeros(self.hyper.nq_outer))), info, bool(a["on_plate"])
+
+    def _store_rest(self, key: str | None, state: State, info: SolveInfo) -> None:
+        if key is None:
+            return
+        lengths = np.array([len(h) for h in info.histories], dtype=np.int64)
+        self.model.cache.store(key, {
+            "z": state.z, "counts": np.array([info.increments, info.iterations, info.chord_iterations, info.cuts]),
+            "history": np.concatenate([np.asarray(h, dtype=float) for h in info.histories]) if info.histories
+            else np.zeros(0), "lengths": lengths, "reasons": np.array(info.reasons, dtype=str),
+            "on_plate": np.array(self._on_plate)})
 
     def rest(self, P_ext: float) -> np.ndarray:
         return self.rest_state(P_ext).z[self.interface_dofs].copy()
@@ -205,23 +288,42 @@ class FiniteFEWall(FEWall):
         """D_ii (m/N): the gap that a unit upward force at candidate i opens on the linear wall of the
         same mesh, the length scale of the complementarity residual (multi-right-hand-side solves
         with the linear model's factor, one column per candidate, counted in structure_solves; kept:
-        made at the first contact_state).
+        made at the first contact_state, and in the wall cache when the linear model has one).
         The finite wall under the water is stiffer than the linear one (docs/finite_strain.md), so
         R_i D_ii overstates the gap its force opens: the residual is not flattered by the scale."""
         if self._candidates is None:
             raise InputError("finite-strain wall: no plate contact (contact=None)")
         if self._point_compliance is None:
             dofs = self._candidates["dofs"]
-            pos = np.searchsorted(self.model.free, dofs)
-            D = np.empty(dofs.size)
-            for j0 in range(0, dofs.size, 128):  # blocks of columns: the memory of 128 displacements
-                cols = np.arange(j0, min(j0 + 128, dofs.size))
-                E = np.zeros((self.model.free.size, cols.size))
-                E[pos[cols], cols - j0] = 1.0  # a unit upward force at each candidate of the block
-                D[cols] = self.model.solve_free(E)[pos[cols], cols - j0]
-            self._point_compliance = D
-            self.structure_solves += int(dofs.size)
+            cache, k = self.model.cache, None
+            if cache is not None and self.model.cache_key is not None:
+                from . import cache as wall_cache
+
+                k = wall_cache.key("point_compliance", {"wall": self.model.cache_key,
+                                                        "E": wall_cache.float_text(self.model.material.E)},
+                                   {"dofs": dofs})
+                stored = cache.load(k, ("D",))
+                if stored is not None and stored["D"].shape == dofs.shape and np.all(stored["D"] > 0):
+                    self._point_compliance = stored["D"]
+                elif stored is not None:
+                    cache.discard(k)
+            if self._point_compliance is None:
+                self._point_compliance = self._diagonal_compliance(dofs)
+                if k is not None:
+                    cache.store(k, {"D": self._point_compliance})
+            self.structure_solves += int(dofs.size)  # counted as solved, cached or not (as FEWall's compliance)
         return self._point_compliance
+
+    def _diagonal_compliance(self, dofs: np.ndarray) -> np.ndarray:
+        """D_ii of the linear wall at the free DOFs ``dofs``: one solve per DOF, in blocks of columns."""
+        pos = np.searchsorted(self.model.free, dofs)
+        D = np.empty(dofs.size)
+        for j0 in range(0, dofs.size, 128):  # blocks of columns: the memory of 128 displacements
+            cols = np.arange(j0, min(j0 + 128, dofs.size))
+            E = np.zeros((self.model.free.size, cols.size))
+            E[pos[cols], cols - j0] = 1.0  # a unit upward force at each candidate of the block
+            D[cols] = self.model.solve_free(E)[pos[cols], cols - j0]
+        return D
 
     def contact_state(self, P_ext: float, p: np.ndarray | None = None) -> WallContactResult:
         """The equilibrium on the plate under the water P_ext (Pa) and the air p (n_slices, nx; None:
@@ -288,6 +390,18 @@ class FiniteFEWall(FEWall):
         F[:self.hyper.N] = self._station_loads(state) @ np.asarray(p, dtype=float).ravel()
         return self.hyper.tangent_solve(F, state)[self.interface_dofs]
 
+    def model_response(self, p: np.ndarray) -> np.ndarray:
+        """The response of the coupling's model Jacobian: the tangent response to p with the
+        factored tangent of a converged state near the current one (the chord iteration's, which
+        ``response`` would make anew at every state), on the current surface."""
+        state = self._state()
+        self.structure_solves += 1
+        F = np.zeros(self.hyper.n_unknowns)
+        F[:self.hyper.N] = self._station_loads(state) @ np.asarray(p, dtype=float).ravel()
+        out = np.zeros_like(F)
+        out[self.hyper.free] = self.hyper.reference_factor().solve(F[self.hyper.free])
+        return out[self.interface_dofs]
+
     def response_columns(self, columns: np.ndarray) -> np.ndarray:
         columns = np.asarray(columns)
         state = self._state()
@@ -297,14 +411,34 @@ class FiniteFEWall(FEWall):
         return self.hyper.tangent_solve(F, state)[self.interface_dofs]
 
     def gap_compliance(self, P_ext: float, probe_displacement: float = 1e-7):
-        """Wall.gap_compliance about the tangent of rest(P_ext), kept per P_ext (not on disk)."""
+        """Wall.gap_compliance about the tangent of rest(P_ext), kept per P_ext and in the wall
+        cache when the linear model has one (with the adapter's key: stations, gap, slices,
+        probes; its columns counted in structure_solves whether read or computed)."""
+        P_ext = float(P_ext)
         if P_ext in self._gap_compliance:
             return self._gap_compliance[P_ext]
+        key = self._finite_key("finite_gap_compliance", P_ext, geometry=self._geometry_key,
+                               probe=repr(float(probe_displacement)))
+        columns = self.loaded_columns()
+        if key is not None and self._geometry_key is not None:
+            a = self.model.cache.load(key, ("M", "rows"))
+            if a is not None:
+                M, rows = a["M"], a["rows"]
+                if M.shape == (rows.size, columns.size) and rows.dtype.kind == "i" and (
+                        rows.size == 0 or (rows.min() >= 0 and rows.max() < self.h0.size)):
+                    self.rest_state(P_ext)  # the state the compliance is taken at, as when computed
+                    self.structure_solves += int(columns.size)
+                    self._gap_compliance[P_ext] = (M, rows)
+                    return self._gap_compliance[P_ext]
+                self.model.cache.discard(key)
         self._tangent_state = self.rest_state(P_ext)
         try:
-            return Wall.gap_compliance(self, P_ext, probe_displacement)
+            M, rows = Wall.gap_compliance(self, P_ext, probe_displacement)
         finally:
             self._tangent_state = None
+        if key is not None and self._geometry_key is not None:
+            self.model.cache.store(key, {"M": M, "rows": rows})
+        return M, rows
 
     # -- the equations of the monolithic Newton system (coupling/newton.py) ------------------------
     # x: the free unknowns of the wall (displacements and, mixed, the scaled pressures); the fixed

@@ -67,14 +67,17 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from skfem import Basis, ElementHex1, FacetBasis, MeshHex
 
+from ..foundation.blas import one_blas_thread
 from ..foundation.errors import InputError, SolverError
 from ..foundation.petsc import OptionsManager, petsc, reason_name
 from . import ELEMENTS
 from .assembly import scalar_gradients
+from .chord import anderson_chord
 from .elasticity import _FACET_ORDER, _VOL_ORDER, Material, centre_basis, scalar_element
 from .mesh import check_mesh
 
 PREFIX = "wall_"
+NONLINEAR_SOLVERS = ("chord", "newton")  # wall.nonlinear_solver (HyperelasticModel's ``solver``)
 VI_TYPES = ("vinewtonrsls", "vinewtonssls")  # PETSc's variational-inequality SNES types
 VI_LINESEARCH = "l2"  # the line search of the bounded solve (measured against basic, cp, bt: docs/contact.md)
 # a DOF within this distance (m) of its bound with R_i > 0 is held by PETSc's reduced-space method
@@ -91,8 +94,12 @@ for _a, _b, _c in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
 # Pointwise functions of F (3, 3, ...) [i, J]; fourth-order tensors are [i, J, k, L] = d(.)_iJ / dF_kL.
 
 def _inv_det(F):
-    Fm = np.moveaxis(F, (0, 1), (-2, -1))
-    return np.moveaxis(np.linalg.inv(Fm), (-2, -1), (0, 1)), np.linalg.det(Fm)
+    """(F^-1, det F) of F (3, 3, ...) by the cofactors: F^-1 = cof(F)^T / J, J = F[:, 0] . cof[:, 0]
+    (elementwise over the points; 10x faster than LAPACK's batched 3 x 3 inverse here)."""
+    C = cofactor(F)
+    J = F[0, 0] * C[0, 0] + F[1, 0] * C[1, 0] + F[2, 0] * C[2, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return C.transpose(1, 0, *range(2, F.ndim)) / J, J
 
 
 def _delta4(shape):
@@ -193,7 +200,8 @@ class SolveInfo:
     """What one continued solve did: increments, Newton iterations, residual histories (N)."""
 
     increments: int = 0
-    iterations: int = 0
+    iterations: int = 0  # Newton iterations
+    chord_iterations: int = 0  # iterations of the chord solve (solver "chord")
     cuts: int = 0
     histories: list = field(default_factory=list)  # one list of ||R||_2 per Newton solve
     reasons: list = field(default_factory=list)
@@ -204,10 +212,19 @@ class SolveInfo:
 
 def cofactor(F):
     """cof F = J F^-T (3, 3, ...): its columns are cross products of the columns of F."""
-    C = np.empty_like(F)
+    C = np.empty(F.shape)
     for I, (a, b) in enumerate(((1, 2), (2, 0), (0, 1))):
-        C[:, I] = np.cross(F[:, a], F[:, b], axis=0)
+        Fa, Fb = F[:, a], F[:, b]
+        C[0, I] = Fa[1] * Fb[2] - Fa[2] * Fb[1]
+        C[1, I] = Fa[2] * Fb[0] - Fa[0] * Fb[2]
+        C[2, I] = Fa[0] * Fb[1] - Fa[1] * Fb[0]
     return C
+
+
+def _by_element(G: np.ndarray) -> np.ndarray:
+    """Gradients G (nb, 3, n, q) laid out (n, nb, 3 q) for batched matrix products per element."""
+    nb, _, n, q = G.shape
+    return np.ascontiguousarray(G.transpose(2, 0, 1, 3)).reshape(n, nb, 3 * q)
 
 
 class HyperelasticModel:
@@ -223,11 +240,21 @@ class HyperelasticModel:
     in a row an increment of the load continuation may be halved. ``reuse_tangent``: the factor of
     the last Newton iteration serves as the tangent of a state within this relative distance of
     where it was made (the converged state of a solve, and the first iteration of the next solve
-    started there: a warm start costs one factorization less).
+    started there: a warm start costs one factorization less). ``solver``: "newton" (every solve
+    the SNES above) or "chord" (an unbounded solve first tries the Anderson-accelerated chord
+    iteration of chord.py with the factor of the tangent at the last converged state whose tangent
+    was factored, and falls back to the SNES from the same start when it fails; a chord solve that
+    needed more than ``CHORD_REFRESH`` iterations factors the tangent at its converged state for the
+    next ones).
     """
 
+    CHORD_DEPTH = 5  # Anderson window of the chord iteration (measured on the replica: docs/speed.md)
+    CHORD_MAX_ITERATIONS = 40  # a chord solve that has not converged by then goes to Newton
+    CHORD_REFRESH = 10  # a chord solve longer than this factors the tangent at its solution
+
     def __init__(self, mesh: MeshHex, material, element: str = "q2q1", dirichlet: dict[str, str] | None = None,
-                 extra_fixed_dofs: np.ndarray | None = None, options: dict | None = None, max_cuts: int = 10):
+                 extra_fixed_dofs: np.ndarray | None = None, options: dict | None = None, max_cuts: int = 10,
+                 solver: str = "newton"):
         if element not in ELEMENTS:
             raise InputError(f"wall.element = {element!r} must be one of {ELEMENTS}")
         if not isinstance(material, tuple(MATERIALS.values())):
@@ -239,14 +266,19 @@ class HyperelasticModel:
         check_mesh(mesh, required=tuple(dict.fromkeys(("inner", "outer", *dirichlet))))
         self.mesh, self.material, self.element = mesh, material, element
         self.timings: dict[str, float] = {"residual": 0.0, "tangent": 0.0, "factor": 0.0}
-        self.counts = {"residuals": 0, "tangents": 0, "factorizations": 0, "reused": 0, "skipped": 0, "newton": 0, "solves": 0}
+        self.counts = {"residuals": 0, "tangents": 0, "factorizations": 0, "reused": 0, "skipped": 0, "newton": 0,
+                       "solves": 0, "chord": 0, "chord_solves": 0, "chord_fallbacks": 0}
         self.max_cuts = int(max_cuts)
+        if solver not in NONLINEAR_SOLVERS:
+            raise InputError(f"wall.nonlinear_solver = {solver!r}: allowed values are {', '.join(NONLINEAR_SOLVERS)}")
+        self.solver = solver
         t0 = time.perf_counter()
 
         self.dofs = centre_basis(mesh, element)  # the linear model's DOF numbering
         N = self.N = self.dofs.N
         sbasis = Basis(mesh, scalar_element(element), intorder=_VOL_ORDER[element])
         self._G = scalar_gradients(sbasis)  # (nb, 3, nt, nq)
+        self._Ge = _by_element(self._G)
         self._dx = np.asarray(sbasis.dx)
         self._edofs = np.asarray(self.dofs.element_dofs)  # (3 nb, nt)
         nb, nt = self._G.shape[0], self._G.shape[2]
@@ -280,7 +312,7 @@ class HyperelasticModel:
                 raise InputError(f"wall mesh: the facets of '{name}' carry different numbers of basis functions")
             idx = np.argsort(~on, axis=0, kind="stable")[:m]  # (m, nf)
             self._facets[name] = {
-                "grad_all": grad, "edofs_all": edofs,
+                "grad_all": grad, "edofs_all": edofs, "grad_all_e": _by_element(grad),
                 "phi": np.take_along_axis(phi, idx[:, :, None], 0),
                 "grad": np.take_along_axis(grad, idx[:, None, :, None], 0),
                 "edofs": np.take_along_axis(edofs.reshape(self.nb, 3, -1), idx[:, None, :], 0).reshape(3 * m, -1),
@@ -313,6 +345,7 @@ class HyperelasticModel:
         self._last_factor: tuple[np.ndarray, object] | None = None  # (z of the last Jacobian, its factor)
         self.reuse_tangent = 1e-6
         self.max_newton = 30  # Newton iterations of one SNES solve (one load increment)
+        self.newton_budget = 100  # Newton iterations of one continued solve, all increments and cuts
         self._lower: np.ndarray | None = None  # lower bounds of the free unknowns (-inf: none); None: no bounds
         self._K = self._K_z = None  # the tangent the SNES's Jacobian callback assembled last, and its state
 
@@ -371,10 +404,15 @@ class HyperelasticModel:
     def _element_u(self, u, edofs):
         return u[edofs].reshape(self.nb, 3, -1)  # (nb, 3 components, n)
 
-    def _deformation(self, u, G, edofs):
-        """F (3, 3, n, q) at the points of gradients G (nb, 3, n, q) of the elements edofs."""
+    def _deformation(self, u, G, edofs, Ge=None):
+        """F (3, 3, n, q) at the points of gradients G (nb, 3, n, q) of the elements edofs (``Ge``:
+        G laid out by ``_by_element``, for one batched product per element)."""
         U = self._element_u(u, edofs)
-        return _I3[:, :, None, None] + np.einsum("kcn,kJnq->cJnq", U, G, optimize=True)
+        if Ge is None:
+            return _I3[:, :, None, None] + np.einsum("kcn,kJnq->cJnq", U, G, optimize=True)
+        n, q = G.shape[2], G.shape[3]
+        H = np.matmul(U.transpose(2, 1, 0), Ge).reshape(n, 3, 3, q).transpose(1, 2, 0, 3)  # Grad u
+        return _I3[:, :, None, None] + H
 
     # ---------------------------------------------------------------- residual and tangent
     def split(self, z):
@@ -387,7 +425,7 @@ class HyperelasticModel:
         """Element residual arrays {block: values} (and tangent values) of the volume terms."""
         u, pt = self.split(z)
         G, dx, e = self._G, self._dx, self._edofs
-        F = self._deformation(u, G, e)
+        F = self._deformation(u, G, e, self._Ge)
         Finv, J = _inv_det(F)
         ok = bool(np.all(J > 0) and np.all(np.isfinite(J)))
         if not ok:
@@ -409,7 +447,9 @@ class HyperelasticModel:
             P = P + lam * g * dg
             if tangent:
                 A = A + lam * (np.einsum("iJ...,kL...->iJkL...", dg, dg) + g * d2g)
-        res["u"] = np.einsum("cJnq,kJnq->kcn", P * dx, G, optimize=True).reshape(3 * self.nb, -1)
+        nt, nq = dx.shape
+        Pe = (P * dx).transpose(2, 1, 3, 0).reshape(nt, 3 * nq, 3)  # (n, (J, q), c)
+        res["u"] = np.matmul(self._Ge, Pe).transpose(1, 2, 0).reshape(3 * self.nb, nt)  # (k c, n)
         if not tangent:
             return res, None
         K = {}
@@ -441,7 +481,7 @@ class HyperelasticModel:
         """Residual (and tangent) element arrays of the follower pressure on ``name``: R_u += int pi n . v dA."""
         f = self._facets[name]
         u, _ = self.split(z)
-        F = self._deformation(u, f["grad_all"], f["edofs_all"])
+        F = self._deformation(u, f["grad_all"], f["edofs_all"], f["grad_all_e"])
         n = np.einsum("iInq,Inq->inq", cofactor(F), f["N"])  # cof(F) N
         pi = np.broadcast_to(np.asarray(pressure, dtype=float).reshape(-1), (f["dA"].size,)).reshape(f["dA"].shape)
         w = pi * f["dA"]
@@ -449,9 +489,18 @@ class HyperelasticModel:
         r = np.einsum("knq,inq,nq->kin", f["phi"], n, w).reshape(3 * m, -1)
         if not tangent:
             return r, None
-        # d n_i / d F_jJ = eps_ijk eps_IJK F_kK N_I
-        T = np.einsum("ijk,IJK,kKnq,Inq->ijJnq", _EPS, _EPS, F, f["N"], optimize=True)
-        K = np.einsum("knq,ijJnq,lJnq,nq->kiljn", f["phi"], T, f["grad"], w, optimize=True)
+        # d n_i / d F_jJ = eps_ijk eps_IJK F_kK N_I = eps_ijk (F_k x N)_J, F_k the k-th row of F
+        N = f["N"]
+        FxN = np.stack([np.stack([F[k, 1] * N[2] - F[k, 2] * N[1], F[k, 2] * N[0] - F[k, 0] * N[2],
+                                  F[k, 0] * N[1] - F[k, 1] * N[0]]) for k in range(3)])  # (k, J, n, q)
+        T = np.zeros((3, 3) + FxN.shape[1:])  # (i, j, J, n, q)
+        for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+            T[i, j], T[j, i] = FxN[k], -FxN[k]
+        # K[k i, l j] = sum_q phi_k w T_ijJ grad_lJ: TG (n, q, (i j l)) then one product per facet
+        nf, nq = w.shape
+        TG = np.einsum("ijJnq,lJnq->nqijl", T, f["grad"], optimize=True).reshape(nf, nq, -1)
+        K = np.matmul((f["phi"] * w).transpose(1, 0, 2), TG)  # (n, k, (i j l))
+        K = K.reshape(nf, m, 3, 3, m).transpose(1, 2, 4, 3, 0)  # (k, i, l, j, n)
         return r, K.reshape(3 * m, 3 * m, -1)
 
     def residual(self, z: np.ndarray, loads: Loads, tangent: bool = False):
@@ -497,7 +546,7 @@ class HyperelasticModel:
         on the surface deformed by z (the follower load of a pressure change at fixed geometry)."""
         f = self._facets[name]
         u, _ = self.split(z)
-        F = self._deformation(u, f["grad_all"], f["edofs_all"])
+        F = self._deformation(u, f["grad_all"], f["edofs_all"], f["grad_all_e"])
         n = np.einsum("iInq,Inq->inq", cofactor(F), f["N"])
         vals = -np.einsum("knq,inq,nq->kinq", f["phi"], n, f["dA"]).reshape(f["edofs"].shape[0], -1)  # (3m, nf nqf)
         nf, nqf = f["dA"].shape
@@ -534,10 +583,11 @@ class HyperelasticModel:
         """The factor of the tangent at a converged state (default: the current one), kept for it."""
         state = self.state if state is None else state
         if self._tangent_of is None or self._tangent_of[0] is not state:
-            _, K = self.residual(state.z, state.loads, tangent=True)
-            if K is None:
-                raise SolverError("finite-strain wall: inverted element at a converged state", reason="inverted")
-            self._tangent_of = (state, self.factor(K))
+            with one_blas_thread():
+                _, K = self.residual(state.z, state.loads, tangent=True)
+                if K is None:
+                    raise SolverError("finite-strain wall: inverted element at a converged state", reason="inverted")
+                self._tangent_of = (state, self.factor(K))
         return self._tangent_of[1]
 
     def tangent_solve(self, F: np.ndarray, state: State | None = None) -> np.ndarray:
@@ -546,7 +596,8 @@ class HyperelasticModel:
         lu = self.tangent_factor(state)
         F = np.asarray(F, dtype=float)
         out = np.zeros((self.n_unknowns,) + F.shape[1:])
-        out[self.free] = lu.solve(np.ascontiguousarray(F[self.free]))
+        with one_blas_thread():
+            out[self.free] = lu.solve(np.ascontiguousarray(F[self.free]))
         return out
 
     def von_mises(self, state: State | None = None) -> np.ndarray:
@@ -808,12 +859,22 @@ class HyperelasticModel:
         """The equilibrium under the water pressure P_ext (Pa) on 'inner' and the air pressure p_air
         (Pa; scalar or (nq_outer,) at the outer load points), continued from ``start`` (default: the
         last converged state, the unloaded one at first). It becomes the current state.
-        SolverError (reason, residual history) if an increment fails ``max_cuts`` times."""
+        SolverError (reason, residual history) if an increment fails ``max_cuts`` times. On one
+        BLAS thread (foundation/blas.py: the batched element products and SuperLU's supernodes are
+        small; a second thread only waits when the other core is busy)."""
+        with one_blas_thread():
+            return self._solve(P_ext, p_air, start)
+
+    def _solve(self, P_ext: float, p_air, start: State | None) -> tuple[State, SolveInfo]:
         t0 = time.perf_counter()
         target = Loads(float(P_ext), np.broadcast_to(np.asarray(p_air, dtype=float), (self.nq_outer,)).copy())
         start = self.state if start is None else start
         scale = max(self._load_scale(target), self._load_scale(start.loads), 1e-300)
         info = SolveInfo()
+        if self._chord(start, target, scale, info):
+            info.seconds = time.perf_counter() - t0
+            self.last_info = info
+            return self.state, info
         t, dt, z, cuts = 0.0, 1.0, start.z.copy(), 0  # cuts: consecutive halvings of this increment
         while t < 1.0:
             dt = min(dt, 1.0 - t)
@@ -830,6 +891,13 @@ class HyperelasticModel:
                 continue
             cuts += 1
             info.cuts += 1
+            if info.iterations >= self.newton_budget:
+                info.seconds = time.perf_counter() - t0
+                raise SolverError(f"finite-strain wall: Newton did not converge ({reason}) within its budget of "
+                                  f"{self.newton_budget} iterations ({info.cuts} cuts, the increment "
+                                  f"{t:.4g} -> {t_new:.4g} of the way to P_ext = {P_ext:.6g} Pa); residual history "
+                                  f"(N): {', '.join(f'{r:.3e}' for r in hist)}", reason="wall Newton budget",
+                                  history=hist)
             if cuts > self.max_cuts:
                 info.seconds = time.perf_counter() - t0
                 raise SolverError(f"finite-strain wall: Newton did not converge ({reason}) on the load increment "
@@ -847,6 +915,74 @@ class HyperelasticModel:
         info.seconds = time.perf_counter() - t0
         self.last_info = info
         return self.state, info
+
+    def _tolerances(self, z0: np.ndarray, scale: float) -> tuple[float, float]:
+        """(rtol, atol) of a solve from z0 at the load scale ``scale`` (N): the SNES's, or the
+        options' snes_rtol / snes_atol where given."""
+        opts = self.snes_options.options
+        rtol = float(opts.get("snes_rtol", 1e-10))
+        atol = float(opts["snes_atol"]) if "snes_atol" in opts else max(1e-13 * scale, self.roundoff(z0))
+        return rtol, atol
+
+    def _chord(self, start: State, target: Loads, scale: float, info: SolveInfo) -> bool:
+        """The chord solve of ``solve`` (solver "chord", no bounds, a factored tangent of a
+        converged state at hand): True with the new current state when it converged; False (its
+        history kept in ``info``) to leave the solve to Newton from the same start."""
+        if self.solver != "chord" or self._lower is not None:
+            return False
+        if self._tangent_of is None:
+            if start is self.unloaded:  # the first load from nothing: Newton's
+                return False
+            self.tangent_factor(start)  # the tangent of the start, a converged state
+        free, z0 = self.free, start.z
+
+        def residual(x):
+            z = z0.copy()
+            z[free] = x
+            R, _ = self.residual(z, target)
+            return None if R is None else R[free]
+
+        rtol, atol = self._tolerances(z0, scale)
+        while True:
+            reference, lu = self._tangent_of
+            res = anderson_chord(residual, lu.solve, z0[free], rtol, atol, depth=self.CHORD_DEPTH,
+                                 max_iterations=self.CHORD_MAX_ITERATIONS)
+            info.histories.append(res.history)
+            info.reasons.append(f"chord: {res.reason}")
+            self.counts["chord"] += res.iterations
+            info.chord_iterations += res.iterations
+            if res.converged:
+                break
+            self.counts["chord_fallbacks"] += 1
+            if reference is start:  # the tangent of the start itself did not do: Newton's turn
+                return False
+            self.tangent_factor(start)  # once more with the tangent of the start (a converged state)
+        z = z0.copy()
+        z[free] = res.x
+        info.increments += 1
+        self.state = State(z, target)
+        self.counts["solves"] += 1
+        self.counts["chord_solves"] += 1
+        if res.iterations > self.CHORD_REFRESH:
+            self.tangent_factor(self.state)
+        return True
+
+    def reference_factor(self):
+        """The factor of the tangent at the last converged state whose tangent was factored (what
+        the chord iteration applies), else that of the current state: the tangent of a state near
+        the current one, for a model of the response (FiniteFEWall.model_response)."""
+        return self._tangent_of[1] if self._tangent_of is not None else self.tangent_factor()
+
+    def reset(self) -> None:
+        """Back to the unloaded state with no factored tangent kept: the next solves go as on a new
+        model (the chord's reference and the warm start's factor are forgotten)."""
+        self.state = self.unloaded
+        self.forget_tangents()
+
+    def forget_tangents(self) -> None:
+        """Keep no factored tangent: the next one asked for is made at its state (the factor of a
+        Newton solve's last iteration, near its solution, is not the tangent there)."""
+        self._tangent_of = self._last_factor = None
 
     def displacement(self, state: State | None = None) -> np.ndarray:
         """The displacement DOFs (N,) of a state (default: the current one)."""

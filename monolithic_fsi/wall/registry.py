@@ -88,6 +88,7 @@ WALL_CONTACT = Registry("wall contact", "wall.contact")
 # the sub-registries a wall model may read (an entry's ``uses``), by their [wall] key
 SUB_CHOICES = {"kinematics": KINEMATICS, "contact": WALL_CONTACT}
 FINITE_MATERIALS = ("neo_hookean", "svk")  # wall.material: hyperelastic.MATERIALS (checked equal by the tests)
+FINITE_SOLVERS = ("chord", "newton")  # wall.nonlinear_solver: hyperelastic.NONLINEAR_SOLVERS (checked equal likewise)
 
 
 @dataclass(frozen=True)
@@ -146,6 +147,19 @@ class FiniteSettings:
     petsc_options: dict = param({}, "PETSc options of the finite-strain wall's Newton solve (name without '-' and "
                                 "without the prefix wall_: value), e.g. snes_monitor; the command line after -- "
                                 "gives them as -wall_NAME", kind=dict)
+    nonlinear_solver: str = param("chord", "how the finite-strain wall's equilibria are solved: chord (the chord "
+                                  "iteration with the factored tangent of a converged state near the solution, "
+                                  "Anderson-accelerated; Newton from the same start where it fails) or newton (PETSc "
+                                  "SNES newtonls, a new tangent every iteration). Both meet the same residual test",
+                                  choices=FINITE_SOLVERS,
+                                  source="measured: the cost of a replica ramp, and the difference of its results "
+                                         "(docs/speed.md)")
+    newton_budget: int = param(100, "Newton iterations that one equilibrium solve of the finite-strain wall may spend "
+                               "over all its load increments and cuts; beyond, the solve fails (SolverError with "
+                               "the reason and the residual history) and the coupling's step is cut as for any "
+                               "failure", lo=1, hi=100000,
+                               source="measured: the replica's solves take 3-12 Newton iterations; a larger window "
+                                      "ran one solve for minutes of cuts before (docs/speed.md)")
 
 
 def _contact_solver_names():
@@ -225,7 +239,9 @@ def _finite(scene, model, mesh, x, h0, slices, adapter, contact) -> Wall:
     from .hyperelastic import HyperelasticModel, make_material
 
     w = scene.wall
-    hyper = HyperelasticModel(mesh, make_material(w.material, w.E, w.nu), element=w.element, options=w.petsc_options)
+    hyper = HyperelasticModel(mesh, make_material(w.material, w.E, w.nu), element=w.element, options=w.petsc_options,
+                              solver=w.nonlinear_solver)
+    hyper.newton_budget = w.newton_budget
     if contact is None:
         return FiniteFEWall(model, hyper, x, h0, slices, **adapter)
     from .plate import PlateFiniteFEWall

@@ -1,0 +1,94 @@
+"""The finite-strain wall's speed machinery keeps its answers (docs/speed.md, "The finite wall"):
+
+* the chord solver (wall.nonlinear_solver = "chord") finds Newton's equilibrium: the two states
+  differ by no more than the a-posteriori error of each (one Newton correction at each state
+  estimates its distance to the root);
+* a coupled ramp with the chord solver gives Newton's ramp within the coupling tolerance;
+* the wall cache keeps the rest state and its gap compliance: a warm ramp is the cold ramp bit
+  for bit, with no Newton solve;
+* a state asked for again under the same loads (the results of a converged step) is not solved
+  again.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from monolithic_fsi.case.build import build
+from monolithic_fsi.case.simulation import solve
+from monolithic_fsi.scene import load_scene
+
+COUPLED = ["flow.nx=40", "flow.ny=30", "loading.P_ext=300", "loading.steps=3", "wall.kinematics='finite'"]
+
+
+def newton_correction(hyper, state) -> float:
+    """max |K^-1 R| (m) over the displacement DOFs: the distance of a state to the root, to first order."""
+    R, K = hyper.residual(state.z, state.loads, tangent=True)
+    dz = hyper.factor(K).solve(R[hyper.free])
+    return float(np.max(np.abs(dz[hyper.free < hyper.N])))
+
+
+def test_the_chord_solver_finds_newtons_equilibrium():
+    models = {s: build(load_scene(None, COUPLED + [f"wall.nonlinear_solver='{s}'", "wall.contact='none'"]))
+              for s in ("chord", "newton")}
+    walls = {s: m.wall for s, m in models.items()}
+    rng = np.random.default_rng(3)
+    for w in walls.values():
+        w.rest_state(300.0)
+    p0 = -150.0 * np.ones(walls["chord"].pressure_shape)
+    states = {s: w.static_state(300.0, p0) for s, w in walls.items()}
+    dp = rng.uniform(-40.0, 40.0, p0.shape)  # a coupling iteration's change of the air pressure
+    chord_before = walls["chord"].hyper.counts["chord_solves"]
+    states = {s: w.static_state(300.0, p0 + dp) for s, w in walls.items()}
+    assert walls["chord"].hyper.counts["chord_solves"] == chord_before + 1  # solved by the chord, not Newton
+    err = {s: newton_correction(walls[s].hyper, st) for s, st in states.items()}
+    N = walls["chord"].hyper.N
+    diff = float(np.max(np.abs(states["chord"].z[:N] - states["newton"].z[:N])))
+    scale = float(np.max(np.abs(states["newton"].z[:N])))
+    assert diff <= 10.0 * (err["chord"] + err["newton"]) + 1e-12 * scale, (diff, err)
+    assert diff <= 1e-8 * scale  # both solves met the residual test rtol = 1e-10
+
+
+@pytest.mark.slow  # (two coupled finite ramps, ~20 s)
+def test_a_chord_ramp_is_a_newton_ramp_within_the_coupling_tolerance():
+    """The coupled fixed point is the same; the iterates differ within cv (the bound of the
+    coupling's residual test on the interface displacement, times the duct's width for A_c)."""
+    res = {s: solve(build(load_scene(None, COUPLED + [f"wall.nonlinear_solver='{s}'"])))
+           for s in ("chord", "newton")}
+    scene = load_scene(None, COUPLED)
+    assert all(s.converged for r in res.values() for s in r.steps)
+    bound = 2 * scene.geometry.duct_width * scene.coupling.cv / (1 - 0.75)
+    dA = np.max(np.abs(res["chord"].curve("A_c") - res["newton"].curve("A_c")))
+    assert dA <= bound, (dA, bound)
+
+
+def test_the_cache_keeps_the_finite_rest_state_and_compliance_bit_for_bit(tmp_path, monkeypatch):
+    monkeypatch.delenv("MFSI_NO_CACHE", raising=False)
+    monkeypatch.setenv("MFSI_CACHE_DIR", str(tmp_path / "cache"))
+    runs = []
+    for _ in range(2):
+        models = build(load_scene(None, COUPLED))
+        runs.append((solve(models), models.wall.hyper.counts["solves"], models.wall.structure_solves))
+    (cold, solved_cold, solves_cold), (warm, solved_warm, solves_warm) = runs
+    assert solved_warm == solved_cold - 1  # the warm run read its rest state
+    for name in ("A_c", "Q", "P_c0"):
+        assert np.array_equal(cold.curve(name), warm.curve(name)), name
+    assert solves_cold == solves_warm  # the counters do not depend on the cache
+    assert [s.iterations for s in cold.steps] == [s.iterations for s in warm.steps]
+
+
+def test_the_state_of_loads_already_solved_is_not_solved_again():
+    models = build(load_scene(None, COUPLED))
+    wall = models.wall
+    wall.rest_state(300.0)
+    p = -120.0 * np.ones(wall.pressure_shape)
+    d = wall.displacement(300.0, p)
+    solves = wall.nonlinear_solves
+    result = wall.contact_state(300.0, p)  # what the results ask for at a converged step
+    assert wall.nonlinear_solves == solves
+    assert np.array_equal(result.d, d)
+    wall.displacement(300.0, p + 1.0)  # other loads: solved
+    assert wall.nonlinear_solves == solves + 1
+    again = wall.displacement(300.0, p)  # the first loads again: the state solved then
+    assert wall.nonlinear_solves == solves + 1 and np.array_equal(again, d)
+    assert np.array_equal(wall.interface_displacement(wall.hyper.state), d)  # it is the current state again
