@@ -161,19 +161,27 @@ class FEWall(Wall):
         k = wall_cache.key("gap_compliance", {"fewall": self._geometry_key, "P_ext": wall_cache.float_text(P_ext),
                                               "E": wall_cache.float_text(self.model.material.E),
                                               "probe": wall_cache.float_text(probe_displacement)})
-        columns = self.loaded_columns()
-        stored = cache.load(k, ("M", "rows"))
+        stored = self._stored_compliance(k, P_ext)
         if stored is not None:
-            M, rows = stored["M"], stored["rows"]
-            if M.shape == (rows.size, columns.size) and rows.dtype.kind == "i" and (
-                    rows.size == 0 or (rows.min() >= 0 and rows.max() < self.h0.size)):
-                self.structure_solves += int(columns.size)
-                self._gap_compliance[P_ext] = (M, rows)
-                return self._gap_compliance[P_ext]
-            cache.discard(k)
+            return stored
         M, rows = self._difference_compliance(P_ext, probe_displacement)
         cache.store(k, {"M": M, "rows": rows})
         return M, rows
+
+    def _stored_compliance(self, k: str, P_ext: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """The gap compliance (M, rows) of P_ext in the model's cache under the key k, kept per P_ext
+        and counted in ``structure_solves`` as a computed one; None (a bad entry removed) if absent."""
+        stored = self.model.cache.load(k, ("M", "rows"))
+        if stored is None:
+            return None
+        M, rows = stored["M"], stored["rows"]
+        if M.shape == (rows.size, self.loaded_columns().size) and rows.dtype.kind == "i" and (
+                rows.size == 0 or (rows.min() >= 0 and rows.max() < self.h0.size)):
+            self.structure_solves += int(self.loaded_columns().size)
+            self._gap_compliance[P_ext] = (M, rows)
+            return M, rows
+        self.model.cache.discard(k)
+        return None
 
     def _difference_compliance(self, P_ext: float, probe_displacement: float) -> tuple[np.ndarray, np.ndarray]:
         """Wall.gap_compliance's finite differences, all columns at once: the same numbers bit for

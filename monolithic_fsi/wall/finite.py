@@ -122,12 +122,15 @@ class FiniteFEWall(FEWall):
 
     SOLVED_KEPT = 32  # equilibria kept by their loads
 
+    def _loads_key(self, P_ext: float, p_qp) -> tuple:
+        """The key of the loads (P_ext, the air pressures at the load points) in ``_solved``."""
+        return float(P_ext), np.broadcast_to(np.asarray(p_qp, dtype=float), (self.hyper.nq_outer,)).tobytes()
+
     def _equilibrium(self, P_ext: float, p_qp, start: State | None = None) -> State:
         """The equilibrium under P_ext and the air pressures p_qp at the load points. Loads already
         solved (the same P_ext and bit for bit the same p_qp) give the state solved then, which
         becomes the current one; an explicit ``start`` always solves."""
-        p_qp = np.asarray(p_qp, dtype=float)
-        key = (float(P_ext), np.broadcast_to(p_qp, (self.hyper.nq_outer,)).tobytes())
+        key = self._loads_key(P_ext, p_qp)
         if start is None and key in self._solved:
             state, info, on_plate = self._solved[key]
             self._solved.move_to_end(key)
@@ -189,7 +192,7 @@ class FiniteFEWall(FEWall):
             else:
                 state, info, self._on_plate = stored
                 self.hyper.state, self._info = state, (state, info)
-                self._solved[(P_ext, np.zeros(self.hyper.nq_outer).tobytes())] = (state, info, self._on_plate)
+                self._solved[self._loads_key(P_ext, 0.0)] = (state, info, self._on_plate)
                 self.newton_iterations += info.iterations
                 self.nonlinear_solves += 1
                 self.structure_solves += 1
@@ -384,23 +387,24 @@ class FiniteFEWall(FEWall):
 
     def response(self, p: np.ndarray) -> np.ndarray:
         """The tangent response to the air pressure p about the current state (linear in p)."""
-        state = self._state()
-        self.structure_solves += 1
-        F = np.zeros(self.hyper.n_unknowns)
-        F[:self.hyper.N] = self._station_loads(state) @ np.asarray(p, dtype=float).ravel()
-        return self.hyper.tangent_solve(F, state)[self.interface_dofs]
+        return self.hyper.tangent_solve(self._station_force(p), self._state())[self.interface_dofs]
 
     def model_response(self, p: np.ndarray) -> np.ndarray:
         """The response of the coupling's model Jacobian: the tangent response to p with the
         factored tangent of a converged state near the current one (the chord iteration's, which
         ``response`` would make anew at every state), on the current surface."""
-        state = self._state()
-        self.structure_solves += 1
-        F = np.zeros(self.hyper.n_unknowns)
-        F[:self.hyper.N] = self._station_loads(state) @ np.asarray(p, dtype=float).ravel()
+        F = self._station_force(p)
         out = np.zeros_like(F)
         out[self.hyper.free] = self.hyper.reference_factor().solve(F[self.hyper.free])
         return out[self.interface_dofs]
+
+    def _station_force(self, p: np.ndarray) -> np.ndarray:
+        """The nodal loads (n_unknowns,) of the station pressures p on the surface of the response's
+        state, counted as one structure solve (the solve the caller makes with them)."""
+        self.structure_solves += 1
+        F = np.zeros(self.hyper.n_unknowns)
+        F[:self.hyper.N] = self._station_loads(self._state()) @ np.asarray(p, dtype=float).ravel()
+        return F
 
     def response_columns(self, columns: np.ndarray) -> np.ndarray:
         columns = np.asarray(columns)
@@ -419,18 +423,11 @@ class FiniteFEWall(FEWall):
             return self._gap_compliance[P_ext]
         key = self._finite_key("finite_gap_compliance", P_ext, geometry=self._geometry_key,
                                probe=repr(float(probe_displacement)))
-        columns = self.loaded_columns()
         if key is not None and self._geometry_key is not None:
-            a = self.model.cache.load(key, ("M", "rows"))
-            if a is not None:
-                M, rows = a["M"], a["rows"]
-                if M.shape == (rows.size, columns.size) and rows.dtype.kind == "i" and (
-                        rows.size == 0 or (rows.min() >= 0 and rows.max() < self.h0.size)):
-                    self.rest_state(P_ext)  # the state the compliance is taken at, as when computed
-                    self.structure_solves += int(columns.size)
-                    self._gap_compliance[P_ext] = (M, rows)
-                    return self._gap_compliance[P_ext]
-                self.model.cache.discard(key)
+            self.rest_state(P_ext)  # the state the compliance is taken at, as when computed
+            stored = self._stored_compliance(key, P_ext)
+            if stored is not None:
+                return stored
         self._tangent_state = self.rest_state(P_ext)
         try:
             M, rows = Wall.gap_compliance(self, P_ext, probe_displacement)

@@ -805,7 +805,7 @@ class HyperelasticModel:
         self._zbase, self._loads, self._history = z0, loads, []
         self._huge = 1e20 * max(scale, 1e-300)
         if not self._user_atol:  # a residual at the round-off of the load or of the internal forces is converged
-            snes.setTolerances(atol=max(1e-13 * scale, self.roundoff(z0)))
+            snes.setTolerances(atol=self._tolerances(z0, scale)[1])
         self._X.setArray(z0[self.free])
         try:
             with self.snes_options.inserted():
